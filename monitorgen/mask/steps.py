@@ -1,0 +1,341 @@
+"""The eight steps of the monitor pipeline (paper section 2.2.2, variant B) as pure numpy/OpenCV functions.
+
+Owns one named function per step, plus the opacity matte of a blue/black pair. Every function takes arrays
+and plain parameters and returns arrays: no files, no manifest, no ground truth, no global state (the
+quantisers take a seeded ``numpy.random.Generator``), so each is tested on synthetic images with known
+answers. :mod:`monitorgen.mask.pipeline` chains them.
+
+Images are RGB uint8 H x W x 3; masks are bool H x W.
+
+The compositing model behind the opacity matte: a pixel covered by a (possibly transparent) object of
+opacity ``a`` and own colour ``F`` over a screen of colour ``S`` shows ``I = a F + (1 - a) S + G``, where ``G``
+is light that does not pass the object (glare on the screen's glass, the camera's black level). Rendering the
+same view over a blue screen ``S_blue`` and a black one ``S_black`` and subtracting cancels ``a F`` and ``G``:
+
+    I_blue - I_black = (1 - a) (S_blue - S_black)   =>   a = 1 - (I_blue - I_black)_B / (S_blue - S_black)_B
+
+with ``(S_blue - S_black)_B`` = 255 on an ideal monitor (the issue's formula) or estimated from the screen's
+own background pixels on a real one (brightness gradient, exposure).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+# --- step 1 / 6: closing --------------------------------------------------------------------------------
+
+
+def close_channels(image: np.ndarray, kernel_size: int = 3) -> np.ndarray:
+    """Step 1 (and 6): morphological closing (dilate, then erode) of each colour channel separately.
+
+    Removes dark specks narrower than the kernel in any one channel (sensor noise, a lost pixel) while
+    leaving flat regions and edges wider than the kernel where they are. ``kernel_size`` 1 is the identity.
+    """
+    if kernel_size <= 1:
+        return image.copy()
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (kernel_size, kernel_size))
+    # OpenCV's morphology on a multi-channel image works on each channel independently.
+    return cv2.morphologyEx(image, cv2.MORPH_CLOSE, kernel)
+
+
+# --- step 2 / 6: colour quantisation --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Quantised:
+    """A colour-quantised image: ``labels`` (H x W int32 cluster ids) and ``centres`` (K x 3 float32 RGB)."""
+
+    labels: np.ndarray
+    centres: np.ndarray
+
+    def image(self) -> np.ndarray:
+        """The quantised RGB image (every pixel replaced by its cluster's centre)."""
+        return np.clip(np.rint(self.centres), 0, 255).astype(np.uint8)[self.labels]
+
+
+def kmeans_plus_plus(samples: np.ndarray, clusters: int, rng: np.random.Generator) -> np.ndarray:
+    """k-means++ seeding (Arthur and Vassilvitskii 2007): each new centre drawn with probability
+    proportional to its squared distance from the centres chosen so far. ``samples``: N x 3 float."""
+    samples = samples.astype(np.float64)
+    centres = [samples[rng.integers(len(samples))]]
+    d2 = ((samples - centres[0]) ** 2).sum(1)
+    for _ in range(1, clusters):
+        total = d2.sum()
+        if total <= 0:  # fewer distinct colours than clusters: repeat one (an empty cluster, harmless)
+            centres.append(centres[-1])
+            continue
+        centres.append(samples[rng.choice(len(samples), p=d2 / total)])
+        d2 = np.minimum(d2, ((samples - centres[-1]) ** 2).sum(1))
+    return np.asarray(centres)
+
+
+def _initial_centres(pixels: np.ndarray, clusters: int, rng: np.random.Generator, sample: int = 4096):
+    idx = rng.choice(len(pixels), size=min(sample, len(pixels)), replace=False)
+    return kmeans_plus_plus(pixels[idx], clusters, rng)
+
+
+def _nearest(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Index of the nearest centre of each point (squared Euclidean distance; ties to the lower index)."""
+    d = (points * points).sum(1)[:, None] - 2.0 * points @ centres.T + (centres * centres).sum(1)[None, :]
+    return d.argmin(1).astype(np.int32)
+
+
+def quantise_kmeans(
+    image: np.ndarray, clusters: int, rng: np.random.Generator, iterations: int = 12, epsilon: float = 0.25
+) -> Quantised:
+    """Step 2, reference method: ``cv2.kmeans`` on every pixel, started from seeded k-means++ centres.
+
+    OpenCV's own seeding uses its global RNG; passing initial labels (each pixel's nearest k-means++ centre)
+    with ``KMEANS_USE_INITIAL_LABELS`` makes the result a function of ``rng`` alone.
+    """
+    pixels = image.reshape(-1, 3).astype(np.float32)
+    init = _initial_centres(pixels, clusters, rng)
+    labels0 = _nearest(pixels, init.astype(np.float32)).reshape(-1, 1)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, iterations, epsilon)
+    _, labels, centres = cv2.kmeans(pixels, clusters, labels0, criteria, 1, cv2.KMEANS_USE_INITIAL_LABELS)
+    return Quantised(labels.reshape(image.shape[:2]).astype(np.int32), centres.astype(np.float32))
+
+
+def quantise_histogram(
+    image: np.ndarray,
+    clusters: int,
+    rng: np.random.Generator,
+    iterations: int = 12,
+    epsilon: float = 0.25,
+    bits: int = 6,
+) -> Quantised:
+    """Step 2, fast method: k-means on the colour histogram, pixels labelled through a look-up table.
+
+    Pixels are binned by their top ``bits`` bits per channel; each occupied bin is one point at the mean
+    colour of its pixels, weighted by its count. Lloyd's iterations on these weighted points minimise the
+    same sum of squared distances as k-means on the pixels, up to the spread inside a bin (at most
+    ``2**(8 - bits)`` levels), so the clusters and the labels agree with :func:`quantise_kmeans` except for
+    pixels in the few bins a decision boundary cuts. Cost: one ``bincount`` and one table look-up per pixel
+    instead of a K-way distance per pixel per iteration.
+    """
+    shift = 8 - bits
+    flat = image.reshape(-1, 3)
+    q = (flat >> shift).astype(np.int32)
+    code = (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
+    counts = np.bincount(code, minlength=1 << (3 * bits))
+    occupied = np.flatnonzero(counts)
+    w = counts[occupied].astype(np.float64)
+    sums = np.stack([np.bincount(code, weights=flat[:, c], minlength=counts.size)[occupied] for c in range(3)], 1)
+    points = sums / w[:, None]
+    # Same seeding as quantise_kmeans: the sample is drawn from the pixels, not from the bins.
+    centres = _initial_centres(flat.astype(np.float32), clusters, rng)
+    for _ in range(iterations):
+        assign = _nearest(points, centres)
+        new = centres.copy()
+        mass = np.bincount(assign, weights=w, minlength=clusters)
+        for c in range(3):
+            s = np.bincount(assign, weights=w * points[:, c], minlength=clusters)
+            new[:, c] = np.where(mass > 0, s / np.maximum(mass, 1e-12), centres[:, c])
+        shift_max = np.abs(new - centres).max()
+        centres = new
+        if shift_max <= epsilon:
+            break
+    lut = np.zeros(counts.size, np.int32)
+    lut[occupied] = _nearest(points, centres)
+    return Quantised(lut[code].reshape(image.shape[:2]), centres.astype(np.float32))
+
+
+def quantise_colours(image: np.ndarray, clusters: int, rng: np.random.Generator, method: str = "histogram",
+                     iterations: int = 12, epsilon: float = 0.25, bits: int = 6) -> Quantised:
+    """Step 2 (and 6): colour quantisation into ``clusters`` colours by ``method`` ("histogram" or "kmeans")."""
+    if method == "kmeans":
+        return quantise_kmeans(image, clusters, rng, iterations, epsilon)
+    if method == "histogram":
+        return quantise_histogram(image, clusters, rng, iterations, epsilon, bits)
+    raise ValueError(f"unknown quantiser {method!r}")
+
+
+def match_clusters(a: Quantised, b: Quantised) -> np.ndarray:
+    """For each cluster of ``a``, the nearest cluster of ``b`` (to compare two quantisations' labels)."""
+    return _nearest(a.centres.astype(np.float64), b.centres.astype(np.float64))
+
+
+def label_agreement(a: Quantised, b: Quantised) -> float:
+    """Fraction of pixels whose ``a`` cluster maps (by nearest centre) to their ``b`` cluster."""
+    return float((match_clusters(a, b)[a.labels] == b.labels).mean())
+
+
+# --- step 3 / 6: HSV segmentation -----------------------------------------------------------------------
+
+
+def in_hsv_range(hsv: np.ndarray, hue: tuple[int, int], saturation: tuple[int, int],
+                 value: tuple[int, int]) -> np.ndarray:
+    """Bool mask of HSV pixels (OpenCV 8-bit: hue 0..180) inside the ranges; a hue range with lo > hi wraps."""
+    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    lo, hi = hue
+    hue_ok = (h >= lo) & (h <= hi) if lo <= hi else (h >= lo) | (h <= hi)
+    return hue_ok & (s >= saturation[0]) & (s <= saturation[1]) & (v >= value[0]) & (v <= value[1])
+
+
+def hsv_segment(image: np.ndarray | Quantised, hue: tuple[int, int], saturation: tuple[int, int],
+                value: tuple[int, int]) -> np.ndarray:
+    """Step 3 (and 6): pixels whose HSV colour lies in the given ranges.
+
+    On a :class:`Quantised` image only the K cluster colours are converted and tested, and the answer is
+    spread to the pixels by their labels: the point of quantising first.
+    """
+    if isinstance(image, Quantised):
+        centres = np.clip(np.rint(image.centres), 0, 255).astype(np.uint8)[None]
+        keep = in_hsv_range(cv2.cvtColor(centres, cv2.COLOR_RGB2HSV)[0], hue, saturation, value)
+        return keep[image.labels]
+    return in_hsv_range(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), hue, saturation, value)
+
+
+def outer_contours_filled(mask: np.ndarray, min_area: int = 0) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Step 3: the outer contour of each region of ``mask``, filled, so holes inside an object close.
+
+    Returns the filled mask and the kept outer contours (regions whose filled area is below ``min_area``
+    pixels are dropped as noise).
+    """
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    kept = [c for c in contours if _filled_area(c) >= min_area]
+    out = np.zeros(mask.shape, np.uint8)
+    if kept:
+        cv2.drawContours(out, kept, -1, 1, thickness=cv2.FILLED)
+    return out.astype(bool), kept
+
+
+def _filled_area(contour: np.ndarray) -> float:
+    # Polygon area misses the boundary pixels' outer halves; add half the perimeter (Pick-style) so a
+    # thin or 1-pixel region is not rated at zero area.
+    return cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True) + 1.0
+
+
+# --- step 4: object masks -------------------------------------------------------------------------------
+
+
+def object_masks(filled: np.ndarray, min_area: int = 0) -> tuple[np.ndarray, int]:
+    """Step 4: one region per separate object (8-connected), as a label image 0 (none), 1..N, and N.
+
+    Regions below ``min_area`` pixels are dropped; labels are renumbered 1..N in raster order of first pixel.
+    """
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(filled.astype(np.uint8), connectivity=8)
+    keep = np.zeros(n, np.int32)
+    k = 0
+    for i in range(1, n):
+        if stats[i, cv2.CC_STAT_AREA] >= min_area:
+            k += 1
+            keep[i] = k
+    return keep[comp], k
+
+
+# --- step 5: apply the mask -----------------------------------------------------------------------------
+
+
+def apply_mask(image: np.ndarray, mask: np.ndarray, fill: int = 0) -> np.ndarray:
+    """Step 5: the image with every pixel outside ``mask`` set to ``fill`` (the blue frame's masks applied
+    to the black frame, so only the objects' own light remains)."""
+    out = np.full_like(image, fill)
+    out[mask] = image[mask]
+    return out
+
+
+# --- step 7: outline contours ---------------------------------------------------------------------------
+
+
+def outline_contours(mask: np.ndarray, min_area: int = 0) -> list[np.ndarray]:
+    """Step 7: the outline (every boundary pixel, ``CHAIN_APPROX_NONE``) of each region of ``mask``."""
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    return [c for c in contours if _filled_area(c) >= min_area]
+
+
+def fill_contours(shape: tuple[int, int], contours: list[np.ndarray]) -> np.ndarray:
+    """Bool mask of the filled ``contours`` (the inverse of :func:`outline_contours` for hole-free regions)."""
+    out = np.zeros(shape, np.uint8)
+    if contours:
+        cv2.drawContours(out, contours, -1, 1, thickness=cv2.FILLED)
+    return out.astype(bool)
+
+
+# --- step 8: parts --------------------------------------------------------------------------------------
+
+
+def part_regions(
+    hsv: np.ndarray,
+    alpha: np.ndarray,
+    object_mask: np.ndarray,
+    ranges,
+    part_ids: dict[str, int],
+    min_area: int = 0,
+    close_kernel: int = 1,
+) -> np.ndarray:
+    """Step 8: the part id of each pixel of one object, by the class's colour/opacity ranges.
+
+    ``hsv`` is the object's own colour (HSV, background removed), ``alpha`` its opacity, ``ranges`` the
+    class's :class:`~monitorgen.mask.config.PartRange` list in priority order: the first range a pixel
+    matches names its part. Each part's region is closed (``close_kernel``), restricted to the object, and
+    its components below ``min_area`` pixels are handed to the last (fallback) range's part.
+    Returns an H x W uint8 part-id map (0 outside the object).
+    """
+    out = np.zeros(object_mask.shape, np.uint8)
+    free = object_mask.copy()
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_kernel, close_kernel)) if close_kernel > 1 else None
+    for i, r in enumerate(ranges):
+        pid = part_ids[r.part]
+        if i == len(ranges) - 1:
+            out[free] = pid
+            break
+        hit = in_hsv_range(hsv, r.hue, r.saturation, r.value)
+        hit &= (alpha >= r.alpha[0]) & (alpha <= r.alpha[1]) & free
+        if kernel is not None:
+            hit = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool) & free
+        if min_area > 0 and hit.any():
+            comp, _ = object_masks(hit, min_area)
+            hit = comp > 0
+        out[hit] = pid
+        free &= ~hit
+    return out
+
+
+# --- opacity --------------------------------------------------------------------------------------------
+
+
+def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 24.0,
+                 downsample: int = 4) -> np.ndarray:
+    """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
+
+    Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
+    pixels fills the object regions from the screen around them and follows a smooth brightness gradient.
+    Computed at 1/``downsample`` resolution (the field is smooth), then resized back.
+    """
+    d = blue[..., 2].astype(np.float32) - black[..., 2].astype(np.float32)
+    m = background.astype(np.float32)
+    h, w = d.shape
+    if m.sum() < 16:  # no screen visible: the ideal monitor
+        return np.full((h, w), 255.0, np.float32)
+    small = (max(1, w // downsample), max(1, h // downsample))
+    ds = cv2.resize(d * m, small, interpolation=cv2.INTER_AREA)
+    ms = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
+    s = max(1.0, sigma / downsample)
+    num = cv2.GaussianBlur(ds, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+    den = cv2.GaussianBlur(ms, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+    fallback = float(np.median(d[background]))
+    level = np.where(den > 1e-3, num / np.maximum(den, 1e-6), fallback)
+    level = cv2.resize(level.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    return np.maximum(level, 1.0)
+
+
+def opacity(blue: np.ndarray, black: np.ndarray, level: np.ndarray | float = 255.0) -> np.ndarray:
+    """Per-pixel opacity ``alpha = 1 - (blue_B - black_B) / level`` in [0, 1] (float32; see module doc)."""
+    d = blue[..., 2].astype(np.float32) - black[..., 2].astype(np.float32)
+    return np.clip(1.0 - d / np.asarray(level, np.float32), 0.0, 1.0)
+
+
+def own_colour(black: np.ndarray, alpha: np.ndarray, black_level: np.ndarray | float = 0.0,
+               min_alpha: float = 0.05) -> np.ndarray:
+    """The object's own colour ``F = (I_black - G) / a`` (RGB uint8): its light over the black screen with
+    the black level ``G`` removed and un-premultiplied by its opacity, so that a pale and a deep layer of the
+    same fluid get the same hue and value."""
+    g = np.asarray(black_level, np.float32)
+    if g.ndim == 2:  # one level per pixel, the same for the three channels
+        g = g[..., None]
+    f = (black.astype(np.float32) - g) / np.maximum(alpha, min_alpha)[..., None]
+    return np.clip(f, 0, 255).astype(np.uint8)

@@ -1,0 +1,216 @@
+"""Each mask step on synthetic images with known answers (real OpenCV, no renderer)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from mask_synthetic import Scene, Shape, render
+from monitorgen.mask import steps
+from monitorgen.mask.config import MaskConfig, PartRange
+
+
+def _rng(seed: int = 0) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+# --- step 1 ---------------------------------------------------------------------------------------------
+
+
+def test_close_channels_removes_a_dark_speck_in_one_channel_only():
+    img = np.full((20, 20, 3), (10, 200, 120), np.uint8)
+    img[5, 5, 1] = 0  # a lost pixel in green
+    img[12:16, 12:16, 2] = 30  # a 4 x 4 dark square in blue: wider than the kernel, stays
+    out = steps.close_channels(img, 3)
+    assert out[5, 5, 1] == 200
+    assert (out[..., 0] == 10).all()
+    assert (out[12:16, 12:16, 2] == 30).all() and out[11, 11, 2] == 120
+
+
+def test_close_channels_kernel_one_is_identity():
+    img = _rng().integers(0, 256, (8, 9, 3), dtype=np.uint8)
+    assert np.array_equal(steps.close_channels(img, 1), img)
+
+
+# --- step 2 ---------------------------------------------------------------------------------------------
+
+
+def _three_colour_image(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    colours = np.array([[10, 20, 230], [200, 180, 40], [120, 120, 120]], np.uint8)
+    truth = np.zeros((60, 60), np.int64)
+    truth[:, 20:40] = 1
+    truth[:, 40:] = 2
+    img = colours[truth].astype(np.int16) + rng.integers(-3, 4, (60, 60, 3))
+    return np.clip(img, 0, 255).astype(np.uint8), truth
+
+
+@pytest.mark.parametrize("method", ["kmeans", "histogram"])
+def test_quantise_finds_the_three_colours(method):
+    img, truth = _three_colour_image(_rng(1))
+    q = steps.quantise_colours(img, 3, _rng(2), method=method)
+    # Each true region is one cluster, and different regions are different clusters.
+    per_region = [np.unique(q.labels[truth == t]) for t in range(3)]
+    assert all(len(p) == 1 for p in per_region)
+    assert len({int(p[0]) for p in per_region}) == 3
+    for t, colour in enumerate(([10, 20, 230], [200, 180, 40], [120, 120, 120])):
+        assert np.abs(q.centres[per_region[t][0]] - colour).max() < 2.0
+    assert q.image().shape == img.shape
+
+
+def test_histogram_quantiser_gives_the_kmeans_labels_on_a_real_pair():
+    scene = Scene(height=80, width=80, noise=3.0, gradient=0.2,
+                  shapes=[Shape("ellipse", (30, 40), (18, 10), 20, 0.25, (230, 225, 215)),
+                          Shape("rect", (60, 25), (8, 12), 10, 0.6, (200, 150, 90))])
+    blue, _, _, _ = render(scene, _rng(3))
+    a = steps.quantise_colours(blue, 6, _rng(4), method="kmeans")
+    b = steps.quantise_colours(blue, 6, _rng(4), method="histogram")
+    # A noisy blue gradient has no natural cluster borders, so a few pixels near a border flip ...
+    assert steps.label_agreement(a, b) > 0.95
+    # ... but the segmentation that the quantisation serves is the same.
+    screen = dict(hue=(100, 140), saturation=(150, 255), value=(100, 255))
+    assert (steps.hsv_segment(a, **screen) == steps.hsv_segment(b, **screen)).mean() > 0.999
+
+
+def test_quantisers_are_deterministic_in_the_seed():
+    img, _ = _three_colour_image(_rng(5))
+    for method in ("kmeans", "histogram"):
+        q1 = steps.quantise_colours(img, 4, _rng(7), method=method)
+        q2 = steps.quantise_colours(img, 4, _rng(7), method=method)
+        assert np.array_equal(q1.labels, q2.labels) and np.array_equal(q1.centres, q2.centres)
+
+
+# --- step 3 ---------------------------------------------------------------------------------------------
+
+
+def test_hsv_segment_on_pixels_and_on_clusters_agree():
+    img, truth = _three_colour_image(_rng(8))
+    blue_range = dict(hue=(100, 140), saturation=(150, 255), value=(100, 255))
+    direct = steps.hsv_segment(img, **blue_range)
+    assert np.array_equal(direct, truth == 0)
+    q = steps.quantise_colours(img, 3, _rng(9))
+    assert np.array_equal(steps.hsv_segment(q, **blue_range), truth == 0)
+
+
+def test_hsv_hue_range_wraps_past_180():
+    hsv = np.array([[[175, 200, 200], [3, 200, 200], [90, 200, 200]]], np.uint8)
+    got = steps.in_hsv_range(hsv, (170, 10), (0, 255), (0, 255))
+    assert got.tolist() == [[True, True, False]]
+
+
+def test_outer_contours_filled_closes_holes_and_drops_specks():
+    mask = np.zeros((50, 50), np.uint8)
+    cv2.circle(mask, (20, 25), 12, 1, -1)
+    cv2.circle(mask, (20, 25), 5, 0, -1)  # a hole
+    mask[45, 45] = 1  # a one-pixel speck
+    filled, contours = steps.outer_contours_filled(mask.astype(bool), min_area=10)
+    disc = np.zeros_like(mask)
+    cv2.circle(disc, (20, 25), 12, 1, -1)
+    assert np.array_equal(filled, disc.astype(bool))
+    assert len(contours) == 1 and not filled[45, 45]
+
+
+# --- step 4 / 5 -----------------------------------------------------------------------------------------
+
+
+def test_object_masks_one_region_per_separate_object():
+    filled = np.zeros((40, 60), bool)
+    filled[5:15, 5:20] = True
+    filled[25:35, 30:55] = True
+    filled[2, 58] = True  # too small
+    comp, n = steps.object_masks(filled, min_area=5)
+    assert n == 2
+    assert set(np.unique(comp[5:15, 5:20])) == {1} and set(np.unique(comp[25:35, 30:55])) == {2}
+    assert comp[2, 58] == 0
+
+
+def test_apply_mask_keeps_only_the_masked_pixels():
+    img = _rng().integers(1, 256, (10, 10, 3), dtype=np.uint8)
+    mask = np.zeros((10, 10), bool)
+    mask[2:5, 3:7] = True
+    out = steps.apply_mask(img, mask)
+    assert np.array_equal(out[mask], img[mask]) and (out[~mask] == 0).all()
+
+
+# --- step 7 ---------------------------------------------------------------------------------------------
+
+
+def test_outline_contours_trace_every_boundary_pixel_and_refill():
+    mask = np.zeros((30, 30), bool)
+    mask[5:20, 8:25] = True
+    contours = steps.outline_contours(mask)
+    assert len(contours) == 1
+    x, y, w, h = cv2.boundingRect(contours[0])
+    assert (x, y, w, h) == (8, 5, 17, 15)
+    assert len(contours[0]) == 2 * (17 - 1) + 2 * (15 - 1)  # CHAIN_APPROX_NONE keeps every pixel
+    assert np.array_equal(steps.fill_contours(mask.shape, contours), mask)
+
+
+# --- opacity --------------------------------------------------------------------------------------------
+
+
+def test_opacity_recovers_the_true_alpha_and_cancels_glare():
+    # The screen's blue is kept below 255 - glare: where a sum clips, no pair can recover it.
+    scene = Scene(height=64, width=64, screen_blue=180.0, glare=60.0, black_level=12.0,
+                  shapes=[Shape("ellipse", (30, 30), (20, 14), 0, 0.3, (240, 230, 200))])
+    blue, black, alpha, truth = render(scene, _rng(10))
+    got = steps.opacity(blue, black, 180.0)
+    inside = truth[0] & (cv2.erode(truth[0].astype(np.uint8), np.ones((3, 3))) > 0)
+    assert np.abs(got[inside] - 0.3).max() < 0.01
+    # The glare spot (light in the black frame where no object is) has no opacity.
+    assert got[alpha == 0].max() < 0.01
+    assert black[alpha == 0].max() > 12 + 40  # the glare really is there
+
+
+def test_screen_level_follows_a_gradient_so_opacity_stays_flat():
+    scene = Scene(height=64, width=64, screen_blue=230.0, gradient=0.35,
+                  shapes=[Shape("ellipse", (32, 32), (12, 9), 0, 0.25, (230, 230, 230))])
+    blue, black, _, truth = render(scene, _rng(11))
+    background = ~cv2.dilate(truth[0].astype(np.uint8), np.ones((5, 5))).astype(bool)
+    fixed = steps.opacity(blue, black, 255.0)
+    level = steps.screen_level(blue, black, background, sigma=8.0, downsample=2)
+    est = steps.opacity(blue, black, level)
+    # With the ideal-monitor formula the dim right side looks opaque; the estimated level removes that.
+    assert fixed[background][:].max() > 0.35
+    assert est[background].max() < 0.06
+    inside = cv2.erode(truth[0].astype(np.uint8), np.ones((3, 3))).astype(bool)
+    assert np.abs(est[inside] - 0.25).max() < 0.05
+
+
+def test_own_colour_unpremultiplies():
+    black = np.array([[[70, 50, 30], [10, 10, 10]]], np.uint8)
+    alpha = np.array([[0.5, 0.0]], np.float32)
+    got = steps.own_colour(black, alpha, black_level=10.0)
+    assert got[0, 0].tolist() == [120, 80, 40]
+
+
+# --- step 8 ---------------------------------------------------------------------------------------------
+
+
+def test_part_regions_by_opacity_then_colour_then_fallback():
+    h, w = 40, 80
+    obj = np.zeros((h, w), bool)
+    obj[10:30, 5:75] = True
+    hsv = np.zeros((h, w, 3), np.uint8)
+    hsv[..., :] = (0, 10, 200)  # milky white everywhere
+    hsv[10:30, 30:50] = (18, 150, 160)  # a light-brown central chamber
+    alpha = np.full((h, w), 0.3, np.float32)
+    alpha[14:26, 5:12] = 0.9  # an opaque seal at the left end
+    ranges = MaskConfig().parts["transfusion_bag"]
+    ids = {"transfusion_bag_seal": 1, "transfusion_bag_center": 2, "transfusion_bag_other": 3}
+    part = steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5)
+    assert (part[14:26, 5:12] == 1).all()
+    assert (part[10:30, 30:50] == 2).all()
+    assert (part[10:14, 5:30] == 3).all() and (part[10:30, 50:75] == 3).all()
+    assert (part[~obj] == 0).all()
+
+
+def test_part_regions_drops_small_matches_to_the_fallback():
+    obj = np.ones((20, 20), bool)
+    hsv = np.zeros((20, 20, 3), np.uint8)
+    alpha = np.full((20, 20), 0.2, np.float32)
+    alpha[3, 3] = 0.95  # a single noisy pixel is no seal
+    ranges = (PartRange("transfusion_bag_seal", alpha=(0.55, 1.0)), PartRange("transfusion_bag_other"))
+    part = steps.part_regions(hsv, alpha, obj, ranges, {"transfusion_bag_seal": 1, "transfusion_bag_other": 3},
+                              min_area=4)
+    assert (part == 3).all()
