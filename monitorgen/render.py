@@ -1,0 +1,147 @@
+"""The renderer: one offscreen GL context per capture process, drawing a :class:`~.scene.builder.BuiltScene`
+from the flange camera as RGB (shadows, multisample anti-aliasing), segmentation (geom id per pixel) and
+depth (metres along the optical axis).
+
+Owns the GL side: backend errors, the screen texture swap (write ``model.tex_data``, then
+``mjr_uploadTexture``: the model is never recompiled), the per-pose screen emission. Must not sample
+anything (no randomness here) nor know about labels beyond geom ids; camera realism is applied by the
+capture on the images this returns.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+
+from .errors import MonitorgenError
+from .scene.builder import CELL_GROUP, FILM_GROUP, OBJECT_GROUP, ARM_GROUP, BuiltScene
+
+GL_LIBRARIES = {
+    "egl": "libegl1 libopengl0 libgl1-mesa-dri libegl-mesa0",
+    "osmesa": "libosmesa6",
+    "glfw": "libglfw3 and a display",
+}
+
+
+def gl_error_message(error: BaseException) -> str:
+    """One line naming the backend that failed and the Debian packages that provide it."""
+    backend = os.environ.get("MUJOCO_GL", "egl")
+    libs = GL_LIBRARIES.get(backend, GL_LIBRARIES["egl"])
+    return (
+        f"no OpenGL context with MUJOCO_GL={backend} ({type(error).__name__}: {str(error).splitlines()[0][:120]}); "
+        f"install {libs} (Debian/Ubuntu: apt-get install {libs}, or `make gl`), "
+        f"or try MUJOCO_GL=osmesa with {GL_LIBRARIES['osmesa']}"
+    )
+
+
+def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A ``mujoco.Renderer``; a missing GL backend becomes a one-line :class:`MonitorgenError`."""
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except ValueError:
+        raise
+    except Exception as e:  # ImportError from PyOpenGL, RuntimeError/GLError from EGL or OSMesa
+        raise MonitorgenError(gl_error_message(e)) from None
+
+
+class SceneRenderer:
+    """Renders one built scene at a fixed image size from its flange camera.
+
+    Usage per pose: :meth:`set_screen_emission`, :meth:`update` (after the scene's kinematics), then for
+    each frame :meth:`set_screen_texture` + :meth:`rgb`; :meth:`segmentation` and :meth:`depth` for the
+    ground truth. ``shadows=False`` turns the shadow pass off (about 3x faster RGB).
+    """
+
+    def __init__(self, scene: BuiltScene, height: int, width: int, shadows: bool = True) -> None:
+        self.scene = scene
+        self.model = scene.model
+        self.height, self.width = height, width
+        self._renderer = make_renderer(scene.model, height, width)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        self._options = {}
+        for hide_films in (False, True):
+            opt = mujoco.MjvOption()
+            opt.geomgroup[:] = 0
+            for group in (CELL_GROUP, ARM_GROUP, OBJECT_GROUP) + (() if hide_films else (FILM_GROUP,)):
+                opt.geomgroup[group] = 1
+            opt.sitegroup[:] = 0
+            self._options[hide_films] = opt
+        self._texture_size = scene.screen.texture_shape[0] * scene.screen.texture_shape[1] * scene.screen.texture_shape[2]
+
+    # --- screen ---------------------------------------------------------------------------------------
+    def set_screen_texture(self, image: np.ndarray) -> None:
+        """Show ``image`` (texture height x width x 3, uint8, row 0 = the screen's +y edge) on the screen."""
+        screen = self.scene.screen
+        if image.shape != screen.texture_shape or image.dtype != np.uint8:
+            raise ValueError(f"screen texture must be {screen.texture_shape} uint8, got {image.shape} {image.dtype}")
+        self.model.tex_data[screen.texture_adr: screen.texture_adr + self._texture_size] = image.reshape(-1)
+        gl = self._renderer._gl_context
+        if gl is not None:
+            gl.make_current()
+        mujoco.mjr_uploadTexture(self.model, self._renderer._mjr_context, screen.texture_id)
+
+    def set_screen_emission(self, emission: float) -> None:
+        """Screen material emission in (0, 1]; takes effect at the next :meth:`update`."""
+        self.model.mat_emission[self.scene.screen.material_id] = emission
+
+    # --- drawing ----------------------------------------------------------------------------------------
+    def update(self, data: mujoco.MjData, hide_films: bool = False) -> None:
+        """Refresh the drawn geometry from ``data`` (poses, materials); ``hide_films`` drops group 3."""
+        self._renderer.update_scene(data, camera=self.scene.camera_id, scene_option=self._options[hide_films])
+
+    def rgb(self) -> np.ndarray:
+        """H x W x 3 uint8 of the current scene."""
+        self._renderer.disable_depth_rendering()
+        self._renderer.disable_segmentation_rendering()
+        return self._renderer.render()
+
+    def segmentation(self) -> np.ndarray:
+        """H x W int32: the front-most geom id per pixel, -1 where no geom is drawn.
+
+        Transparent geoms are drawn solid here (MuJoCo's segmentation pass ignores alpha).
+        """
+        self._renderer.enable_segmentation_rendering()
+        seg = self._renderer.render()
+        self._renderer.disable_segmentation_rendering()
+        return np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1).astype(np.int32)
+
+    def depth(self) -> np.ndarray:
+        """H x W float32 metres along the optical axis (the z of OpenCV's camera frame)."""
+        self._renderer.enable_depth_rendering()
+        depth = self._renderer.render()
+        self._renderer.disable_depth_rendering()
+        return depth
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    def __enter__(self) -> "SceneRenderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def intrinsics(model: mujoco.MjModel, camera_id: int, height: int, width: int) -> np.ndarray:
+    """The pinhole matrix K of a MuJoCo camera (square pixels, vertical field of view ``cam_fovy``).
+
+    fy = (H / 2) / tan(fovy / 2), fx = fy; the principal point is the image centre in OpenCV's
+    pixel-centre convention, ((W - 1) / 2, (H - 1) / 2).
+    """
+    fovy = np.deg2rad(model.cam_fovy[camera_id])
+    f = (height / 2) / np.tan(fovy / 2)
+    return np.array([[f, 0.0, (width - 1) / 2], [0.0, f, (height - 1) / 2], [0.0, 0.0, 1.0]])
+
+
+# MuJoCo's camera frame has x right, y up and looks along -z; OpenCV's has y down and looks along +z.
+MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
+
+
+def world_T_camera(data: mujoco.MjData, camera_id: int) -> np.ndarray:
+    """4 x 4 pose of the camera in the world, OpenCV convention (x right, y down, z forward)."""
+    pose = np.eye(4)
+    pose[:3, :3] = data.cam_xmat[camera_id].reshape(3, 3) @ MUJOCO_TO_OPENCV
+    pose[:3, 3] = data.cam_xpos[camera_id]
+    return pose

@@ -1,0 +1,192 @@
+"""Builds a :class:`~.description.SceneDescription` into a compiled ``mujoco.MjModel`` with ``mujoco.MjSpec``.
+
+Owns the compiled model's layout and the lookup tables the capture needs (which geom is which class,
+object slot, part; which are films; which belong to the arm). Must not render: no GL here.
+
+Layout: the static cell (``scenes/cell.xml``: table, flat monitor with the emissive textured screen, lights),
+the arm (``scenes/arm_ur5e_dh.xml``) attached at ``arm_base``, and one mocap body per pool object, parked
+under the table (z = -0.5) until a pose places it. Geom groups: 0 cell, 1 arm, 2 object geoms, 3 object
+films, so a render can hide the films by switching group 3 off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..errors import MonitorgenError
+from ..labels import NO_PART, TABLE, VOID
+from .description import ObjectAsset, Placement, SceneDescription
+
+CELL_GROUP, ARM_GROUP, OBJECT_GROUP, FILM_GROUP = 0, 1, 2, 3
+PARK_Z = -0.5
+ARM_PREFIX = "arm/"
+CAMERA_NAME = ARM_PREFIX + "flange_camera"
+CAMERA_SITE = ARM_PREFIX + "flange_camera_site"
+ARM_JOINTS = tuple(ARM_PREFIX + j for j in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"))
+
+_KINDS = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "pillow": mujoco.mjtGeom.mjGEOM_MESH,
+}
+PILLOW_RESOLUTION = 20
+
+
+@dataclass(frozen=True)
+class GeomLabels:
+    """Per-geom lookup tables (index = geom id + 1, so row 0 answers "no geom" from segmentation's -1).
+
+    ``semantic``: class id (table for the screen, void for cell and arm); ``slot``: pool slot or -1;
+    ``part``: part id; ``film``: transparent envelope; ``arm``: belongs to the robot.
+    """
+
+    semantic: np.ndarray
+    slot: np.ndarray
+    part: np.ndarray
+    film: np.ndarray
+    arm: np.ndarray
+
+
+@dataclass(frozen=True)
+class Screen:
+    """The monitor's screen: geom, material and texture ids, the texture's place in ``tex_data``, geometry."""
+
+    geom_id: int
+    material_id: int
+    texture_id: int
+    texture_adr: int
+    texture_shape: tuple[int, int, int]
+    centre: np.ndarray
+    half_size: np.ndarray
+    """Half width (x) and half depth (y) of the screen's emitting area, metres."""
+
+
+@dataclass
+class BuiltScene:
+    """A compiled scene and what the capture needs to drive it."""
+
+    description: SceneDescription
+    model: mujoco.MjModel
+    screen: Screen
+    labels: GeomLabels
+    camera_id: int
+    arm_qpos_adr: np.ndarray
+    slot_mocap: np.ndarray
+
+    @property
+    def pool(self) -> tuple[ObjectAsset, ...]:
+        return self.description.pool
+
+    def make_data(self) -> mujoco.MjData:
+        return mujoco.MjData(self.model)
+
+    def pose_scene(self, data: mujoco.MjData, joint_angles: np.ndarray, placements: list[Placement]) -> None:
+        """Put the arm at ``joint_angles`` and the placed objects on the screen; park the rest; run kinematics."""
+        data.qpos[self.arm_qpos_adr] = joint_angles
+        for slot, mocap in enumerate(self.slot_mocap):
+            data.mocap_pos[mocap] = (slot * 0.3 - 1.0, 0.0, PARK_Z)
+            data.mocap_quat[mocap] = (1.0, 0.0, 0.0, 0.0)
+        for p in placements:
+            data.mocap_pos[self.slot_mocap[p.slot]] = p.position
+            data.mocap_quat[self.slot_mocap[p.slot]] = p.quat_wxyz
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_camlight(self.model, data)
+
+
+def _add_object(spec: mujoco.MjSpec, slot: int, asset: ObjectAsset) -> None:
+    body = spec.worldbody.add_body(name=f"obj{slot}", mocap=True, pos=[slot * 0.3 - 1.0, 0.0, PARK_Z])
+    for g in asset.geoms:
+        name = f"obj{slot}/{g.name}"
+        mat = spec.add_material(name=name, rgba=list(g.look.rgba), specular=g.look.specular,
+                                shininess=g.look.shininess, emission=g.look.emission)
+        size = list(g.size) + [0.0] * (3 - len(g.size))
+        extra = {}
+        if g.kind == "pillow":
+            # A superellipsoid: exponent e shapes the outline (small = boxy), n the profile (round top).
+            mesh = spec.add_mesh(name=name, scale=list(g.size), inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
+            mesh.make_supersphere(resolution=PILLOW_RESOLUTION, e=0.25, n=0.7)
+            extra["meshname"] = name
+        body.add_geom(name=name, type=_KINDS[g.kind], size=size, **extra, pos=list(g.pos), quat=list(g.quat),
+                      material=mat.name, rgba=list(g.look.rgba), contype=0, conaffinity=0,
+                      group=FILM_GROUP if g.film else OBJECT_GROUP)
+
+
+def build_scene(description: SceneDescription) -> BuiltScene:
+    """Compile the cell, the arm and the object pool into one model."""
+    for path in (description.cell_xml, description.arm_xml):
+        if not path.is_file():
+            raise MonitorgenError(f"{path}: scene file not found")
+    spec = mujoco.MjSpec.from_file(str(description.cell_xml))
+    th, tw = description.texture_size
+    texture = spec.texture("screen")
+    texture.width, texture.height = tw, th
+    side = max(description.image_size, 64)
+    spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, side)
+    spec.visual.global_.offheight = max(spec.visual.global_.offheight, side)
+
+    arm = mujoco.MjSpec.from_file(str(description.arm_xml))
+    frame = spec.worldbody.add_frame(pos=list(description.arm_base))
+    spec.attach(arm, prefix=ARM_PREFIX, frame=frame)
+    for slot, asset in enumerate(description.pool):
+        _add_object(spec, slot, asset)
+    model = spec.compile()
+    return _index(description, model)
+
+
+def _index(description: SceneDescription, model: mujoco.MjModel) -> BuiltScene:
+    def oid(kind: mujoco.mjtObj, name: str) -> int:
+        i = mujoco.mj_name2id(model, kind, name)
+        if i < 0:
+            raise MonitorgenError(f"scene: no {kind.name.removeprefix('mjOBJ_').lower()} named {name!r}")
+        return i
+
+    screen_geom = oid(mujoco.mjtObj.mjOBJ_GEOM, "screen")
+    material = int(model.geom_matid[screen_geom])
+    tex = oid(mujoco.mjtObj.mjOBJ_TEXTURE, "screen")
+    h, w, c = int(model.tex_height[tex]), int(model.tex_width[tex]), int(model.tex_nchannel[tex])
+    mesh = int(model.geom_dataid[screen_geom])
+    verts = model.mesh_vert[model.mesh_vertadr[mesh]: model.mesh_vertadr[mesh] + model.mesh_vertnum[mesh]]
+    mujoco_data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, mujoco_data)
+    # MuJoCo re-centres and re-orients meshes: place the vertices in the world to get the panel's extent.
+    world = verts @ mujoco_data.geom_xmat[screen_geom].reshape(3, 3).T + mujoco_data.geom_xpos[screen_geom]
+    centre = (world.max(axis=0) + world.min(axis=0)) / 2
+    half = (world.max(axis=0) - world.min(axis=0))[:2] / 2
+    screen = Screen(screen_geom, material, tex, int(model.tex_adr[tex]), (h, w, c), centre, half)
+
+    n = model.ngeom + 1
+    semantic = np.full(n, VOID, np.uint8)
+    slot = np.full(n, -1, np.int32)
+    part = np.full(n, NO_PART, np.uint8)
+    film = np.zeros(n, bool)
+    arm = np.zeros(n, bool)
+    semantic[screen_geom + 1] = TABLE
+    slot_mocap = np.zeros(len(description.pool), np.int32)
+    for s, asset in enumerate(description.pool):
+        body = oid(mujoco.mjtObj.mjOBJ_BODY, f"obj{s}")
+        slot_mocap[s] = model.body_mocapid[body]
+        for g in asset.geoms:
+            gid = oid(mujoco.mjtObj.mjOBJ_GEOM, f"obj{s}/{g.name}") + 1
+            semantic[gid], slot[gid], part[gid], film[gid] = asset.class_id, s, g.part, g.film
+    arm_root = oid(mujoco.mjtObj.mjOBJ_BODY, ARM_PREFIX + "arm_base")
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        while b not in (0, arm_root):
+            b = int(model.body_parentid[b])
+        arm[g + 1] = b == arm_root
+    qpos_adr = np.array([model.jnt_qposadr[oid(mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ARM_JOINTS])
+    return BuiltScene(
+        description=description,
+        model=model,
+        screen=screen,
+        labels=GeomLabels(semantic, slot, part, film, arm),
+        camera_id=oid(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME),
+        arm_qpos_adr=qpos_adr,
+        slot_mocap=slot_mocap,
+    )

@@ -1,0 +1,163 @@
+"""The transparent medical objects, as geoms with part labels (plain data, see :mod:`.description`).
+
+* ``transfusion_bag``: a three-chamber bag (clear, light brown, milky white chambers side by side across
+  the width), a sealing port (nozzle + cap) at the +x end and a hanging lug with a hole at the -x end.
+  Parts: seal = nozzle and cap; center = the central chamber (its foil and fluid); other = the rest (the
+  welded rim, the outer chambers, the lug). The nozzle's base runs under the welded port film, so part
+  ground truth there needs the film-hidden pass.
+* ``bottle``: a semi-transparent plastic NaCl bottle lying on its side, printed label band, blue cap.
+* ``medical_bag``: several clear bags with fluid or contents (an IV bag, a pouch with a syringe, a round
+  drainage bag with a tube).
+
+Every geom lies above z = 0 (the screen); sizes are those of small real items, scaled so that two to
+four fit in a 0.3 m camera footprint.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..labels import CENTER, NO_PART, OTHER, SEAL
+from .description import GeomPart, Look, ObjectAsset
+
+# Foil: nearly clear, very glossy (the specular highlights are what a camera sees of it).
+FOIL = Look((0.92, 0.96, 1.0, 0.2), specular=0.9, shininess=0.95)
+RIM = Look((0.90, 0.94, 0.98, 0.3), specular=0.8, shininess=0.9)
+CLEAR_FLUID = Look((0.86, 0.93, 1.0, 0.14), specular=0.6, shininess=0.8)
+BROWN_FLUID = Look((0.82, 0.55, 0.24, 0.5), specular=0.6, shininess=0.8)
+MILKY_FLUID = Look((0.96, 0.95, 0.91, 0.78), specular=0.5, shininess=0.7)
+SEAL_PLASTIC = Look((0.93, 0.93, 0.96, 0.96), specular=0.5, shininess=0.6)
+SEAL_CAP = Look((0.25, 0.45, 0.9, 0.97), specular=0.5, shininess=0.6)
+LUG = Look((0.9, 0.92, 0.95, 0.4), specular=0.7, shininess=0.8)
+BOTTLE_PLASTIC = Look((0.93, 0.95, 0.97, 0.5), specular=0.7, shininess=0.8)
+BOTTLE_LABEL = Look((0.97, 0.97, 0.99, 0.92), specular=0.2, shininess=0.3)
+BOTTLE_CAP = Look((0.15, 0.35, 0.85, 1.0), specular=0.4, shininess=0.5)
+TUBE = Look((0.9, 0.95, 1.0, 0.35), specular=0.8, shininess=0.9)
+SYRINGE_BARREL = Look((0.95, 0.97, 1.0, 0.35), specular=0.8, shininess=0.9)
+PLUNGER = Look((0.95, 0.95, 0.95, 1.0), specular=0.3, shininess=0.4)
+NEEDLE_CAP = Look((0.95, 0.55, 0.1, 0.9), specular=0.4, shininess=0.5)
+
+# Rotation taking a geom's local z (the axis of capsules and cylinders) onto the object's x axis.
+ALONG_X = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)
+
+
+def _in_plane(angle: float) -> tuple[float, float, float, float]:
+    """Quaternion (w, x, y, z) laying a geom's local z axis in the xy plane at ``angle`` from +x.
+
+    It is yaw(angle) * ALONG_X, multiplied out: yaw = (cos a/2, 0, 0, sin a/2), ALONG_X = (c, 0, c, 0).
+    """
+    c = math.cos(math.pi / 4)
+    cw, sw = math.cos(angle / 2), math.sin(angle / 2)
+    return (cw * c, -sw * c, cw * c, sw * c)
+
+
+def _lug(prefix: str, x_outer: float, x_inner: float, half_width: float, hole: float, look: Look,
+         part: int) -> list[GeomPart]:
+    """A flat tab with a rectangular hole (four thin boxes around it), between x_outer < x_inner."""
+    t = 0.0006
+    bar = (x_inner - x_outer - hole) / 2
+    xc = (x_outer + x_inner) / 2
+    side = (half_width - hole / 2) / 2
+    return [
+        GeomPart(f"{prefix}_end", "box", (bar / 2, half_width, t), (x_outer + bar / 2, 0, t), look, part=part),
+        GeomPart(f"{prefix}_root", "box", (bar / 2, half_width, t), (x_inner - bar / 2, 0, t), look, part=part),
+        GeomPart(f"{prefix}_left", "box", (hole / 2, side, t), (xc, -(hole / 2 + side), t), look, part=part),
+        GeomPart(f"{prefix}_right", "box", (hole / 2, side, t), (xc, hole / 2 + side, t), look, part=part),
+    ]
+
+
+def _chamber(name: str, cx: float, cy: float, hx: float, hy: float, hz: float, fluid: Look,
+             part: int) -> list[GeomPart]:
+    """A fluid pillow inside its own foil (a slightly larger pillow, marked film)."""
+    z = 0.0012 + hz
+    return [
+        GeomPart(f"{name}_foil", "pillow", (hx, hy, hz), (cx, cy, z), FOIL, part=part, film=True),
+        GeomPart(f"{name}_fluid", "pillow", (hx - 0.003, hy - 0.0025, hz - 0.0015), (cx, cy, z), fluid,
+                 part=part),
+    ]
+
+
+def transfusion_bag() -> ObjectAsset:
+    """Three-chamber transfusion bag, 0.19 m x 0.105 m, seal towards +x."""
+    geoms: list[GeomPart] = [
+        # Welded rim: the flat double foil around and between the chambers.
+        GeomPart("rim", "box", (0.07, 0.0525, 0.0006), (0.0, 0.0, 0.0006), RIM, part=OTHER, film=True),
+    ]
+    chamber_hx, chamber_hz = 0.058, 0.0085
+    widths = (0.031, 0.034, 0.031)  # full widths of the clear, centre and milky chambers
+    gap = 0.0035
+    y = -(sum(widths) + 2 * gap) / 2
+    for name, width, fluid, part in zip(
+        ("clear", "centre", "milky"), widths, (CLEAR_FLUID, BROWN_FLUID, MILKY_FLUID), (OTHER, CENTER, OTHER)
+    ):
+        geoms += _chamber(f"chamber_{name}", -0.004, y + width / 2, chamber_hx, width / 2, chamber_hz, fluid, part)
+        y += width + gap
+    # Sealing port: the nozzle starts under the welded port film (x 0.062..0.08) and ends in a cap.
+    geoms += [
+        GeomPart("port_film", "box", (0.01, 0.016, 0.0065), (0.071, 0.0, 0.0065), RIM, part=OTHER, film=True),
+        GeomPart("nozzle", "cylinder", (0.0048, 0.016), (0.078, 0.0, 0.0055), SEAL_PLASTIC, quat=ALONG_X,
+                 part=SEAL),
+        GeomPart("cap", "cylinder", (0.0085, 0.0075), (0.1, 0.0, 0.0088), SEAL_CAP, quat=ALONG_X, part=SEAL),
+        GeomPart("cap_ring", "cylinder", (0.0068, 0.002), (0.0905, 0.0, 0.0072), SEAL_PLASTIC, quat=ALONG_X,
+                 part=SEAL),
+    ]
+    geoms += _lug("lug", -0.092, -0.07, 0.022, 0.012, LUG, OTHER)
+    return ObjectAsset("transfusion_bag", "transfusion_bag", tuple(geoms))
+
+
+def bottle() -> ObjectAsset:
+    """A 250 ml NaCl bottle lying on its side, 0.15 m long, cap towards +x."""
+    r = 0.024
+    geoms = [
+        GeomPart("body", "cylinder", (r, 0.05), (-0.015, 0.0, r), BOTTLE_PLASTIC, quat=ALONG_X),
+        GeomPart("fluid", "cylinder", (r - 0.003, 0.047), (-0.015, 0.0, r), CLEAR_FLUID, quat=ALONG_X),
+        GeomPart("label", "cylinder", (r + 0.0006, 0.028), (-0.02, 0.0, r), BOTTLE_LABEL, quat=ALONG_X),
+        GeomPart("shoulder", "ellipsoid", (0.016, r * 0.98, r * 0.98), (0.035, 0.0, r), BOTTLE_PLASTIC),
+        GeomPart("neck", "cylinder", (0.0105, 0.012), (0.058, 0.0, r), BOTTLE_PLASTIC, quat=ALONG_X),
+        GeomPart("cap", "cylinder", (0.0135, 0.0085), (0.078, 0.0, r), BOTTLE_CAP, quat=ALONG_X),
+        GeomPart("base_ring", "cylinder", (r - 0.002, 0.003), (-0.067, 0.0, r), BOTTLE_PLASTIC, quat=ALONG_X),
+    ]
+    return ObjectAsset("bottle", "bottle", tuple(geoms))
+
+
+def iv_bag() -> ObjectAsset:
+    """A clear single-chamber IV bag with a port tube and a hanging hole, 0.15 m x 0.085 m."""
+    geoms = [
+        GeomPart("rim", "box", (0.055, 0.0425, 0.0006), (0.0, 0.0, 0.0006), RIM, film=True),
+        *_chamber("chamber", 0.0, 0.0, 0.05, 0.037, 0.009, CLEAR_FLUID, NO_PART),
+        GeomPart("port", "cylinder", (0.0045, 0.012), (0.066, -0.012, 0.0045), TUBE, quat=ALONG_X),
+        GeomPart("port_2", "cylinder", (0.0045, 0.012), (0.066, 0.012, 0.0045), TUBE, quat=ALONG_X),
+        *_lug("lug", -0.075, -0.055, 0.02, 0.01, LUG, NO_PART),
+    ]
+    return ObjectAsset("medical_bag_iv", "medical_bag", tuple(geoms))
+
+
+def syringe_pouch() -> ObjectAsset:
+    """A flat sterile pouch, 0.13 m x 0.06 m, holding a syringe."""
+    geoms = [
+        GeomPart("pouch", "box", (0.065, 0.03, 0.0105), (0.0, 0.0, 0.0105), FOIL, film=True),
+        GeomPart("barrel", "cylinder", (0.0075, 0.03), (-0.005, 0.0, 0.0085), SYRINGE_BARREL, quat=ALONG_X),
+        GeomPart("plunger", "cylinder", (0.003, 0.02), (-0.042, 0.0, 0.0085), PLUNGER, quat=ALONG_X),
+        GeomPart("thumb", "cylinder", (0.008, 0.0015), (-0.0615, 0.0, 0.0085), PLUNGER, quat=ALONG_X),
+        GeomPart("flange", "box", (0.0015, 0.012, 0.002), (-0.034, 0.0, 0.0085), SYRINGE_BARREL),
+        GeomPart("needle_cap", "cylinder", (0.0035, 0.017), (0.042, 0.0, 0.0085), NEEDLE_CAP, quat=ALONG_X),
+    ]
+    return ObjectAsset("medical_bag_pouch", "medical_bag", tuple(geoms))
+
+
+def drainage_bag() -> ObjectAsset:
+    """A rounded bag of clear fluid with a coiled-out tube, 0.17 m long."""
+    geoms = [
+        *_chamber("chamber", -0.02, 0.0, 0.055, 0.04, 0.011, CLEAR_FLUID, NO_PART),
+        GeomPart("seam", "ellipsoid", (0.06, 0.045, 0.0008), (-0.02, 0.0, 0.0008), RIM, film=True),
+        GeomPart("tube_1", "capsule", (0.0035, 0.02), (0.058, 0.004, 0.0035), TUBE, quat=ALONG_X),
+        GeomPart("tube_2", "capsule", (0.0035, 0.014), (0.0867, 0.0149, 0.0035), TUBE,
+                 quat=_in_plane(0.9)),
+        GeomPart("connector", "cylinder", (0.006, 0.007), (0.1, 0.0325, 0.006), SEAL_PLASTIC, quat=_in_plane(0.9)),
+    ]
+    return ObjectAsset("medical_bag_drainage", "medical_bag", tuple(geoms))
+
+
+def default_pool() -> tuple[ObjectAsset, ...]:
+    """The objects compiled into the scene; a pose shows a random subset (each asset at most once)."""
+    return (transfusion_bag(), transfusion_bag(), bottle(), bottle(), iv_bag(), syringe_pouch(), drainage_bag())
