@@ -7,6 +7,7 @@ Errors a user can cause surface as ``Error: <one line>`` and exit status 2 (see 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import click
 
@@ -34,6 +35,63 @@ def main() -> None:
 
 
 # --- commands are added below, one per verb -------------------------------------------------------
+
+
+# mask / quality / preview (monitorgen.dataset, monitorgen.quality, monitorgen.preview)
+@main.command()
+@click.argument("capture_dir", type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Dataset folder to write (re-running resumes).")
+@click.option("--strict", is_flag=True, help="Stop with exit status 2 at the first bad pose instead of skipping it.")
+@click.option("--quantiser", type=click.Choice(["histogram", "kmeans"]), default="histogram", show_default=True,
+              help="Colour quantisation: k-means on the colour histogram (fast) or cv2.kmeans on every pixel.")
+@click.option("--clusters", type=int, default=8, show_default=True, help="Colours after quantisation.")
+@click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Share of poses in the val split.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the quantiser and the split.")
+@click.option("--no-quality", is_flag=True, help="Skip the quality table against the capture's ground truth.")
+def mask(capture_dir, out, strict, quantiser, clusters, val_fraction, seed, no_quality):
+    """Label a capture's poses with the 8-step monitor pipeline into a training set."""
+    from .dataset import DatasetConfig, build_dataset
+    from .mask.config import MaskConfig
+
+    try:
+        mask_config = MaskConfig(quantiser=quantiser, clusters=clusters, seed=seed)
+    except ValueError as e:
+        raise MonitorgenError(str(e)) from None
+    report = build_dataset(DatasetConfig(capture_dir, out, strict, val_fraction, seed, mask_config))
+    click.echo(f"{out}: {report.done} poses labelled, {report.resumed} already done, "
+               f"{len(report.skipped)} skipped; {report.images} images")
+    for pid, why in report.skipped:
+        click.echo(f"  skipped {pid}: {why}")
+    if not no_quality and report.images:
+        from .quality import format_table, run_quality
+
+        click.echo(format_table(run_quality(out)))
+
+
+@main.command()
+@click.argument("dataset_dir", type=click.Path(path_type=Path))
+@click.option("--capture", type=click.Path(path_type=Path), default=None,
+              help="The capture folder, when it moved since `mask` ran.")
+@click.option("--tolerance", type=int, default=2, show_default=True, help="Boundary F-score tolerance (px).")
+def quality(dataset_dir, capture, tolerance):
+    """Compare a dataset's auto-labels with the capture's ground truth; writes DATASET/quality.json."""
+    from .quality import format_table, run_quality
+
+    click.echo(format_table(run_quality(dataset_dir, capture, tolerance)))
+
+
+@main.command()
+@click.argument("dataset_dir", type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Contact sheet PNG to write.")
+@click.option("--images", type=int, default=4, show_default=True, help="Poses to show (first frame of each).")
+@click.option("--split", type=click.Choice(["train", "val"]), default=None, help="Only poses of this split.")
+def preview(dataset_dir, out, images, split):
+    """A contact sheet of a dataset's images with class, instance and part overlays and the opacity matte."""
+    from .preview import write_preview
+
+    click.echo(str(write_preview(dataset_dir, out, images, split)))
 
 
 if __name__ == "__main__":

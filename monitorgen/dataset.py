@@ -1,0 +1,302 @@
+"""The training set built from a capture: ``monitorgen mask CAPTURE --out DATASET``.
+
+Owns the dataset layout and its exports; reads the capture's manifest and frames (never its ground truth:
+that is :mod:`monitorgen.quality`'s), runs :mod:`monitorgen.mask` per pose, writes:
+
+    DATASET/images/<pose>_<frame>.<ext>   the capture's textured frames (bytes copied)
+    DATASET/labels/<pose>_<frame>.png     3-channel label PNG (monitorgen.labels): R semantic, G instance, B part
+    DATASET/mattes/<pose>.png             16-bit opacity matte of the pose (0..65535 = alpha 0..1)
+    DATASET/panoptic/<pose>_<frame>.png   COCO panoptic PNG: segment id = R + 256 G + 256^2 B
+    DATASET/panoptic.json                 COCO panoptic: images, annotations (segments_info), categories (isthing)
+    DATASET/panoptic_parts.json           the class/part table in the Panoptic Parts dataset-spec style
+    DATASET/dataset.json                  classes, parts, split by pose, every image's source pose and frame
+    DATASET/poses/<pose>.json             one record per finished pose (the resume marker, written last)
+
+Every file is written under a temporary name and renamed; a pose counts as done only when its record is
+written, after all its files, so a kill loses at most the pose in flight and a re-run resumes.
+Must not touch the capture folder, the renderer or the network.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import labels as L
+from .errors import MonitorgenError
+from .io import atomic_write_bytes, encode_image, read_image, read_json, write_json
+from .mask.config import MaskConfig
+from .mask.pipeline import Camera, PlacedObject, mask_pose
+
+FORMAT = "monitorgen-dataset"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """``monitorgen mask``: which capture, where to, how strict, the split, and the pipeline's config."""
+
+    capture: Path
+    out: Path
+    strict: bool = False
+    val_fraction: float = 0.2
+    seed: int = 0
+    mask: MaskConfig = field(default_factory=MaskConfig)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise MonitorgenError(f"--val-fraction must be in [0, 1), got {self.val_fraction}")
+
+
+@dataclass
+class MaskReport:
+    """What a ``mask`` run did: poses done now, done before (resumed), skipped (with reasons), images."""
+
+    done: int = 0
+    resumed: int = 0
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    images: int = 0
+
+
+class PoseSkipped(Exception):
+    """A pose that cannot be labelled (bad or missing frame, no object); skipped unless ``--strict``."""
+
+
+# --- capture reading -----------------------------------------------------------------------------------
+
+
+def read_manifest(capture: Path) -> dict:
+    """The capture's manifest, checked for the fields the mask pipeline reads."""
+    capture = Path(capture)
+    path = capture / "manifest.json"
+    if not capture.is_dir():
+        raise MonitorgenError(f"{capture}: not a capture folder")
+    if not path.is_file():
+        raise MonitorgenError(f"{path}: no manifest (is {capture} a capture made by `monitorgen capture`?)")
+    manifest = read_json(path)
+    if not isinstance(manifest, dict) or manifest.get("format") != "monitorgen-capture":
+        raise MonitorgenError(f"{path}: not a monitorgen capture manifest")
+    if not isinstance(manifest.get("poses"), list):
+        raise MonitorgenError(f"{path}: has no list of poses")
+    return manifest
+
+
+def _frame(capture: Path, rel: str, shape: tuple[int, int] | None) -> np.ndarray:
+    path = capture / rel
+    try:
+        img = read_image(path)
+    except MonitorgenError as e:
+        raise PoseSkipped(str(e)) from None
+    if shape is not None and img.shape[:2] != tuple(shape):
+        raise PoseSkipped(f"{path}: size {img.shape[1]}x{img.shape[0]} differs from the pose's "
+                          f"{shape[1]}x{shape[0]} (blue frame)")
+    return img
+
+
+# --- COCO panoptic -------------------------------------------------------------------------------------
+
+
+def segment_id(semantic: int, instance: int) -> int:
+    """COCO panoptic segment id of a (class, instance): ``1000 * class + instance`` (0 is void)."""
+    return 1000 * semantic + instance
+
+
+def panoptic_png(labels: L.LabelMap) -> tuple[np.ndarray, list[dict]]:
+    """The COCO panoptic PNG (RGB, id = R + 256 G + 256^2 B) and its ``segments_info``."""
+    ids = np.where(labels.semantic > 0, 1000 * labels.semantic.astype(np.int64) + labels.instance, 0)
+    rgb = np.stack([ids % 256, (ids // 256) % 256, ids // 65536], axis=-1).astype(np.uint8)
+    info = []
+    for sid in np.unique(ids):
+        if sid == 0:
+            continue
+        ys, xs = np.nonzero(ids == sid)
+        x0, y0 = int(xs.min()), int(ys.min())
+        info.append({
+            "id": int(sid), "category_id": int(sid // 1000), "iscrowd": 0, "area": int(len(xs)),
+            "bbox": [x0, y0, int(xs.max()) - x0 + 1, int(ys.max()) - y0 + 1],
+        })
+    return rgb, info
+
+
+def coco_categories() -> list[dict]:
+    return [
+        {"id": cid, "name": name, "supercategory": "medical" if cid in L.THING_IDS else "cell",
+         "isthing": int(cid in L.THING_IDS), "color": [int(c) for c in L.SEMANTIC_COLOURS[cid]]}
+        for cid, name in enumerate(L.SEMANTIC_CLASSES) if cid != L.VOID
+    ]
+
+
+# --- one pose ------------------------------------------------------------------------------------------
+
+
+def _pose_rng(seed: int, index: int) -> np.random.Generator:
+    # One child stream per pose of the run's seed, so a resumed run draws exactly what a full run draws.
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
+
+
+def process_pose(capture: Path, out: Path, pose: dict, index: int, image_size, config: DatasetConfig) -> dict:
+    """Label one pose and write its files; returns its record (written last by the caller)."""
+    pid = pose["id"]
+    try:
+        blue = _frame(capture, pose["blue"], tuple(image_size) if image_size else None)
+        black = _frame(capture, pose["black"], blue.shape[:2])
+        camera = Camera.from_manifest(pose["camera"])
+        placed = [PlacedObject.from_manifest(o) for o in pose.get("objects", [])]
+        textured = list(pose["textured"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise PoseSkipped(f"{capture / 'manifest.json'}: pose {pid} record is incomplete ({e})") from None
+    if not textured:
+        raise PoseSkipped(f"{capture / 'manifest.json'}: pose {pid} has no textured frames")
+    result = mask_pose(blue, black, placed, camera, config.mask, _pose_rng(config.seed, index))
+    if not result.instances:
+        raise PoseSkipped(f"{capture / pose['blue']}: no object found in pose {pid}")
+    # Read every textured frame before writing anything, so a bad frame skips the pose cleanly.
+    frames = []
+    for rel in textured:
+        path = capture / rel
+        _frame(capture, rel, blue.shape[:2])
+        frames.append((path.suffix.lower() or ".png", path.read_bytes()))
+    label_bytes = encode_image(result.labels.encode())
+    pan_rgb, segments = panoptic_png(result.labels)
+    pan_bytes = encode_image(pan_rgb)
+    atomic_write_bytes(out / "mattes" / f"{pid}.png",
+                       encode_image(np.rint(np.clip(result.alpha, 0, 1) * 65535).astype(np.uint16)))
+    images = []
+    textures = pose.get("textures") or [None] * len(textured)
+    for i, (ext, data) in enumerate(frames):
+        stem = f"{pid}_{i:02d}"
+        atomic_write_bytes(out / "images" / f"{stem}{ext}", data)
+        atomic_write_bytes(out / "labels" / f"{stem}.png", label_bytes)
+        atomic_write_bytes(out / "panoptic" / f"{stem}.png", pan_bytes)
+        images.append({
+            "file": f"images/{stem}{ext}", "label": f"labels/{stem}.png", "panoptic": f"panoptic/{stem}.png",
+            "matte": f"mattes/{pid}.png", "pose": pid, "frame": i, "source": textured[i],
+            "texture": textures[i] if i < len(textures) else None,
+            "width": int(blue.shape[1]), "height": int(blue.shape[0]),
+        })
+    return {
+        "pose": pid, "index": index, "images": images, "segments_info": segments,
+        "instances": [vars(x) for x in result.instances], "placed": len(placed),
+        "dropped_regions": result.dropped_regions,
+    }
+
+
+# --- the whole dataset ---------------------------------------------------------------------------------
+
+
+def _fingerprint(manifest: dict, config: DatasetConfig) -> dict:
+    """What determines a dataset's bytes: the capture's seed and arguments, the mask config, the seed."""
+    return {"capture_seed": manifest.get("seed"), "capture_arguments": manifest.get("arguments"),
+            "mask": config.mask.as_dict(), "seed": config.seed}
+
+
+def split_poses(pose_ids: list[str], val_fraction: float, seed: int) -> dict[str, list[str]]:
+    """Train/val split by pose (all frames of a pose on one side), seeded; at least one val pose when
+    there are two or more poses and ``val_fraction > 0``."""
+    ids = sorted(pose_ids)
+    n_val = int(round(val_fraction * len(ids)))
+    if val_fraction > 0 and len(ids) >= 2:
+        n_val = max(1, n_val)
+    order = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,))).permutation(len(ids))
+    val = sorted(ids[i] for i in order[:n_val])
+    return {"train": [i for i in ids if i not in set(val)], "val": val}
+
+
+def build_dataset(config: DatasetConfig, progress: bool = True) -> MaskReport:
+    """Label every complete pose of the capture into ``config.out`` (resuming), then write the indexes."""
+    capture, out = Path(config.capture), Path(config.out)
+    manifest = read_manifest(capture)
+    if out.exists() and not out.is_dir():
+        raise MonitorgenError(f"{out}: exists and is not a folder")
+    fingerprint = _fingerprint(manifest, config)
+    stamp = out / "poses" / "_fingerprint.json"
+    if stamp.is_file() and read_json(stamp) != fingerprint:
+        raise MonitorgenError(f"{out}: holds a dataset made from another capture or mask config; "
+                              f"choose a new --out folder")
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(stamp, fingerprint)
+
+    report = MaskReport()
+    records = []
+    poses = manifest["poses"]
+    from tqdm import tqdm
+
+    bar = tqdm(poses, desc="mask", unit="pose", file=sys.stderr, disable=not progress)
+    for index, pose in enumerate(bar):
+        pid = pose.get("id", f"#{index}") if isinstance(pose, dict) else f"#{index}"
+        rec_path = out / "poses" / f"{pid}.json"
+        if rec_path.is_file():
+            rec = read_json(rec_path)
+            if all((out / im["label"]).is_file() and (out / im["file"]).is_file() for im in rec["images"]):
+                records.append(rec)
+                report.resumed += 1
+                continue
+        try:
+            if not isinstance(pose, dict):
+                raise PoseSkipped(f"{capture / 'manifest.json'}: pose #{index} is not a record")
+            rec = process_pose(capture, out, pose, index, manifest.get("image_size"), config)
+        except PoseSkipped as e:
+            if config.strict:
+                raise MonitorgenError(str(e)) from None
+            report.skipped.append((str(pid), str(e)))
+            tqdm.write(f"Warning: skipped {pid}: {e}", file=sys.stderr)
+            continue
+        write_json(rec_path, rec)
+        records.append(rec)
+        report.done += 1
+    bar.close()
+    write_indexes(out, capture, manifest, records, report, config)
+    report.images = sum(len(r["images"]) for r in records)
+    return report
+
+
+def write_indexes(out: Path, capture: Path, manifest: dict, records: list[dict], report: MaskReport,
+                  config: DatasetConfig) -> None:
+    """dataset.json, panoptic.json and panoptic_parts.json from the finished pose records."""
+    records = sorted(records, key=lambda r: r["index"])
+    split = split_poses([r["pose"] for r in records], config.val_fraction, config.seed)
+    side = {p: s for s, ids in split.items() for p in ids}
+    images, coco_images, annotations = [], [], []
+    for rec in records:
+        for im in rec["images"]:
+            image_id = len(images)
+            images.append(im | {"id": image_id, "split": side[rec["pose"]]})
+            coco_images.append({"id": image_id, "file_name": Path(im["file"]).name, "width": im["width"],
+                                "height": im["height"]})
+            annotations.append({"image_id": image_id, "file_name": Path(im["panoptic"]).name,
+                                "segments_info": rec["segments_info"]})
+    parts_table = L.panoptic_parts_table()
+    write_json(out / "panoptic_parts.json", parts_table)
+    write_json(out / "panoptic.json", {
+        "info": {"description": "monitorgen auto-labelled dataset", "version": VERSION},
+        "images": coco_images, "annotations": annotations, "categories": coco_categories(),
+    })
+    write_json(out / "dataset.json", {
+        "format": FORMAT, "version": VERSION,
+        "capture": str(capture.resolve()),
+        "classes": list(L.SEMANTIC_CLASSES), "thing_ids": list(L.THING_IDS), "stuff_ids": list(L.STUFF_IDS),
+        "parts": list(L.PART_CLASSES), "part_parent": {str(k): v for k, v in L.PART_PARENT.items()},
+        "panoptic_parts": parts_table,
+        "label_format": "RGB PNG: R semantic id, G instance id (0 stuff/void, 1..N things), B part id",
+        "matte_format": "16-bit gray PNG: opacity alpha * 65535",
+        "split": split, "seed": config.seed, "val_fraction": config.val_fraction,
+        "mask_config": config.mask.as_dict(),
+        "poses": [{"pose": r["pose"], "instances": r["instances"], "placed": r["placed"],
+                   "dropped_regions": r["dropped_regions"], "split": side[r["pose"]]} for r in records],
+        "skipped": [{"pose": p, "reason": why} for p, why in report.skipped],
+        "images": images,
+    })
+
+
+def read_dataset(dataset: Path) -> dict:
+    """A dataset's ``dataset.json``, with a one-line error when the folder is not a dataset."""
+    path = Path(dataset) / "dataset.json"
+    if not path.is_file():
+        raise MonitorgenError(f"{path}: not found (is {dataset} a dataset made by `monitorgen mask`?)")
+    meta = read_json(path)
+    if meta.get("format") != FORMAT:
+        raise MonitorgenError(f"{path}: not a monitorgen dataset")
+    return meta

@@ -1,0 +1,274 @@
+"""The mask pipeline of one pose: a blue/black pair and what the robot placed -> labels and opacity matte.
+
+Owns :func:`mask_pose` (chains the steps of :mod:`monitorgen.mask.steps`), the placed-object footprints
+(projected with the pose's camera) and the instance/class assignment. Must not read files, the manifest
+as a whole, or any ground truth: its inputs are two frames, the camera and the placed-object list.
+
+Per pose (paper section 2.2.2, variant B, steps 1..8):
+
+1. close each channel of the blue frame (and of the black frame, step 6);
+2. quantise the blue frame's colours; 3. the clusters in the screen's HSV range are screen, the rest
+   object candidates; the screen's own level gives the opacity ``alpha`` of every pixel (see steps);
+   object = opacity above a threshold, or a non-screen colour with light in the black frame; the outer
+   contours are filled (holes closed, except see-through holes such as a hanging lug's, where the screen
+   shows with no opacity);
+4. the object masks of the blue frame, one per separate region;
+5. applied to the black frame; 6. closed, quantised and segmented in HSV: object light above the black
+   level confirms a faint region;
+7. the outline contours, refined to the half-opacity line (anti-aliased and blurred edges);
+8. parts, inside each object, by the class's colour/opacity ranges (the seal as the most opaque part).
+
+Instances are the separate regions; each takes the class of the placed object whose projected footprint
+it overlaps most (regions that overlap no footprint are dropped, regions of one object merged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .. import labels as L
+from . import steps
+from .config import MaskConfig
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Pinhole intrinsics ``K`` (3 x 3) and pose ``world_T_camera`` (4 x 4, OpenCV axes: x right, y down, z fwd)."""
+
+    K: np.ndarray
+    world_T_camera: np.ndarray
+    width: int
+    height: int
+
+    @classmethod
+    def from_manifest(cls, record: dict) -> "Camera":
+        return cls(np.asarray(record["K"], float), np.asarray(record["world_T_camera"], float),
+                   int(record["width"]), int(record["height"]))
+
+    def project(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (N x 2) of world points (N x 3), and which lie in front of the camera."""
+        camera_T_world = np.linalg.inv(self.world_T_camera)
+        p = points_world @ camera_T_world[:3, :3].T + camera_T_world[:3, 3]
+        z = p[:, 2]
+        uv = (p @ self.K.T)[:, :2] / np.where(np.abs(z) > 1e-9, z, 1e-9)[:, None]
+        return uv, z > 1e-6
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """One object the robot cell placed: class, instance number and its pose (no image information)."""
+
+    class_id: int
+    instance: int
+    position: np.ndarray
+    quat_wxyz: np.ndarray
+    half_extent: np.ndarray
+
+    @classmethod
+    def from_manifest(cls, record: dict) -> "PlacedObject":
+        return cls(int(record["class_id"]), int(record["instance"]), np.asarray(record["position"], float),
+                   np.asarray(record["quat_wxyz"], float), np.asarray(record["half_extent"], float))
+
+    def corners(self) -> np.ndarray:
+        """The 8 world corners of its bounding box: x, y symmetric about the origin, z from 0 to 2 hz."""
+        hx, hy, hz = self.half_extent
+        local = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, 2 * hz)])
+        w, x, y, z = self.quat_wxyz / np.linalg.norm(self.quat_wxyz)
+        rot = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ])
+        return local @ rot.T + self.position
+
+
+def footprint(obj: PlacedObject, camera: Camera, margin: int) -> np.ndarray:
+    """Bool mask of the object's projected bounding box (convex hull of its corners), dilated by ``margin``."""
+    out = np.zeros((camera.height, camera.width), np.uint8)
+    uv, front = camera.project(obj.corners())
+    if front.sum() < 3:
+        return out.astype(bool)
+    hull = cv2.convexHull(np.rint(uv[front]).astype(np.int32))
+    cv2.fillConvexPoly(out, hull, 1)
+    if margin > 0:
+        out = cv2.dilate(out, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
+    return out.astype(bool)
+
+
+@dataclass
+class Instance:
+    """One labelled object instance: its id in the label map, class, pixel count and the placed object."""
+
+    instance: int
+    class_id: int
+    area: int
+    placed_index: int
+
+
+@dataclass
+class PoseMasks:
+    """The pipeline's output for one pose: labels (for every frame of the pose), opacity matte, instances."""
+
+    labels: L.LabelMap
+    alpha: np.ndarray
+    instances: list[Instance] = field(default_factory=list)
+    dropped_regions: int = 0
+
+
+def _disc(radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator):
+    """Steps 1-3 on the blue frame: (closed blue, closed black, quantised blue, screen mask, alpha).
+
+    The screen's HSV range has a value floor relative to the screen's median brightness, found from the
+    clusters inside the hue/saturation range (exposure jitter moves the absolute level).
+    """
+    blue_c = steps.close_channels(blue, config.close_kernel)
+    black_c = steps.close_channels(black, config.close_kernel)
+    q = steps.quantise_colours(blue_c, config.clusters, rng, config.quantiser, config.kmeans_iterations,
+                               config.kmeans_epsilon, config.histogram_bits)
+    hue_sat = steps.hsv_segment(q, config.screen_hue, (config.screen_min_saturation, 255), (0, 255))
+    if hue_sat.any():
+        v_screen = float(np.median(blue_c[..., 2][hue_sat]))
+    else:
+        v_screen = 255.0
+    v_floor = int(config.screen_min_value_fraction * v_screen)
+    screen = steps.hsv_segment(q, config.screen_hue, (config.screen_min_saturation, 255), (v_floor, 255))
+    if config.opacity_screen == "estimated":
+        level = steps.screen_level(blue_c, black_c, cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool),
+                                   config.opacity_screen_sigma)
+    else:
+        level = 255.0
+    alpha = steps.opacity(blue, black, level)
+    return blue_c, black_c, q, screen, alpha
+
+
+def mask_pose(
+    blue: np.ndarray,
+    black: np.ndarray,
+    placed: list[PlacedObject],
+    camera: Camera,
+    config: MaskConfig,
+    rng: np.random.Generator,
+) -> PoseMasks:
+    """Labels and opacity matte of one pose (see the module docstring for the steps)."""
+    if blue.shape != black.shape or blue.ndim != 3:
+        raise ValueError(f"blue {blue.shape} and black {black.shape} frames must be equal RGB images")
+    h, w = blue.shape[:2]
+    cfg = config.scaled(h, w)
+
+    # Steps 1-3: screen and opacity from the blue frame and the pair.
+    blue_c, black_c, _, screen, alpha = screen_and_opacity(blue, black, cfg, rng)
+    alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
+    # The visible screen: the convex hull of its pixels (a flat rectangle seen through a pinhole is convex).
+    screen_region = _convex_region(screen)
+    # Black level of the screen in the black frame: its median value where the blue frame shows screen.
+    black_v = black_c.max(axis=2)
+    black_level = float(np.median(black_v[screen])) if screen.any() else 0.0
+
+    # Steps 3-4: object candidates, filled outer contours.
+    candidate = (alpha_s >= cfg.alpha_threshold) & screen_region
+    # Step 5-6: the blue frame's non-screen pixels, applied to the black frame: light there confirms
+    # objects whose colour is close to the screen's opacity-wise (faint films).
+    non_screen = ~screen & screen_region
+    masked_black = steps.apply_mask(black_c, non_screen)
+    lit = masked_black.max(axis=2).astype(np.int32) >= black_level + cfg.black_min_value
+    candidate |= lit & (alpha_s >= 0.5 * cfg.alpha_threshold)
+    filled, _ = steps.outer_contours_filled(candidate, cfg.min_object_area)
+
+    # Step 7: outlines refined to the half-opacity line; then see-through holes open again.
+    refined = _refine_edges(filled, alpha_s, cfg)
+    refined = _reopen_see_through_holes(refined, candidate, alpha_s, cfg)
+    comp, n = steps.object_masks(refined, cfg.min_object_area)
+
+    # Instances and classes from the placed objects.
+    feet = [footprint(o, camera, cfg.footprint_margin) for o in placed]
+    semantic = np.zeros((h, w), np.uint8)
+    instance = np.zeros((h, w), np.uint8)
+    part = np.zeros((h, w), np.uint8)
+    semantic[screen_region] = L.TABLE
+    owner: dict[int, np.ndarray] = {}
+    dropped = 0
+    for region in range(1, n + 1):
+        m = comp == region
+        overlaps = [int((m & f).sum()) for f in feet]
+        if not overlaps or max(overlaps) == 0:
+            dropped += 1
+            continue
+        k = int(np.argmax(overlaps))
+        owner[k] = owner.get(k, np.zeros((h, w), bool)) | m
+    instances = []
+    hsv_own = cv2.cvtColor(steps.own_colour(black, alpha, black_level), cv2.COLOR_RGB2HSV)
+    for k in sorted(owner, key=lambda i: placed[i].instance):
+        m = owner[k]
+        obj = placed[k]
+        semantic[m] = obj.class_id
+        instance[m] = obj.instance
+        ranges = cfg.parts.get(L.SEMANTIC_CLASSES[obj.class_id])
+        if ranges:
+            part[m] = part_labels(hsv_own, alpha, m, ranges, cfg)[m]
+        instances.append(Instance(obj.instance, obj.class_id, int(m.sum()), k))
+
+    objects = semantic >= L.THING_IDS[0]
+    near = cv2.dilate(objects.astype(np.uint8), _disc(1)).astype(bool)
+    matte = np.where(near, alpha, 0.0).astype(np.float32)
+    return PoseMasks(L.LabelMap(semantic, instance, part), matte, instances, dropped)
+
+
+def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges, cfg: MaskConfig) -> np.ndarray:
+    """Step 8 for one object: part ids inside ``mask`` (see :func:`monitorgen.mask.steps.part_regions`)."""
+    ids = {r.part: L.part_id(r.part) for r in ranges}
+    return steps.part_regions(hsv_own, alpha, mask, ranges, ids, cfg.min_part_area, cfg.part_close_kernel)
+
+
+def _convex_region(mask: np.ndarray) -> np.ndarray:
+    out = np.zeros(mask.shape, np.uint8)
+    pts = cv2.findNonZero(mask.astype(np.uint8))
+    if pts is not None and len(pts) >= 3:
+        cv2.fillConvexPoly(out, cv2.convexHull(pts), 1)
+    return out.astype(bool)
+
+
+def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: np.ndarray,
+                              cfg: MaskConfig) -> np.ndarray:
+    """Filling the outer contour closes every hole; a hole where the screen shows with no opacity at all
+    (a hanging lug's hole) is real and opens again. Holes with opacity (a clear film) stay closed."""
+    holes = filled & ~candidate
+    if not holes.any():
+        return filled
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
+    out = filled.copy()
+    for i in range(1, n):
+        if stats[i, cv2.CC_STAT_AREA] < cfg.min_part_area:
+            continue
+        m = comp == i
+        if float(np.median(alpha[m])) < 0.5 * cfg.alpha_threshold:
+            out[m] = False
+    return out
+
+
+def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.ndarray:
+    """Move each outline to where the opacity crosses ``edge_fraction`` of the object's interior opacity.
+
+    An anti-aliased (or blurred) edge of an object of opacity ``a`` ramps from 0 to ``a``; a rasteriser
+    counts a pixel as covered when its centre is, i.e. at coverage 1/2, opacity ``a / 2``. The interior
+    opacity near each edge pixel is the grey-level opening of ``alpha`` inside the mask (the local plateau),
+    spread outwards over the edge band by a dilation.
+    """
+    band = cfg.edge_band
+    if band <= 0:
+        return filled
+    f8 = filled.astype(np.uint8)
+    inner = cv2.erode(f8, _disc(band)).astype(bool)
+    ring = cv2.dilate(f8, _disc(band)).astype(bool) & ~inner
+    a_in = np.where(inner, alpha, 0.0).astype(np.float32)
+    plateau = cv2.dilate(cv2.erode(a_in, _disc(1)), _disc(2 * band))
+    keep = alpha >= cfg.edge_fraction * plateau
+    out = inner | (ring & keep & (plateau > 0))
+    out, _ = steps.outer_contours_filled(out, cfg.min_object_area)
+    return out & (filled | ring)

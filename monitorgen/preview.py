@@ -1,0 +1,60 @@
+"""Contact sheets of a dataset: ``monitorgen preview DATASET --out sheet.png``.
+
+Owns the choice of images and tiles: per image one row of the image itself, its class, instance and part
+overlays, and the pose's opacity matte. Uses :func:`monitorgen.labels.overlay` and
+:func:`monitorgen.sheet.contact_sheet`; reads only the dataset folder, never the ground truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import labels as L
+from .dataset import read_dataset
+from .errors import MonitorgenError
+from .io import read_image, write_image
+from .sheet import contact_sheet
+
+
+def preview_tiles(dataset: Path, images: int = 4, split: str | None = None) -> list[tuple[str, np.ndarray]]:
+    """Tiles for the first frame of ``images`` poses (of ``split`` when given), five per pose."""
+    dataset = Path(dataset)
+    meta = read_dataset(dataset)
+    chosen, seen = [], set()
+    for im in meta["images"]:
+        if (split and im["split"] != split) or im["pose"] in seen:
+            continue
+        seen.add(im["pose"])
+        chosen.append(im)
+        if len(chosen) == images:
+            break
+    if not chosen:
+        raise MonitorgenError(f"{dataset}: no images{f' in split {split!r}' if split else ''} to preview")
+    tiles = []
+    for im in chosen:
+        rgb = read_image(dataset / im["file"])
+        lm = L.LabelMap.read(dataset / im["label"])
+        matte = read_image(dataset / im["matte"], unchanged=True)
+        n = int(lm.instance.max())
+        tiles += [
+            (f"{im['pose']} frame {im['frame']} ({im['split']})", rgb),
+            ("classes", L.overlay(rgb, lm, "semantic")),
+            (f"instances ({n})", L.overlay(rgb, lm, "instance")),
+            ("parts", L.overlay(rgb, lm, "part", alpha=0.65)),
+            ("opacity matte", (matte.astype(np.float32) / 257.0).astype(np.uint8)),
+        ]
+    return tiles
+
+
+def write_preview(dataset: Path, out: Path, images: int = 4, split: str | None = None, tile: int = 240) -> Path:
+    """Write the contact sheet PNG and return its path."""
+    if images < 1:
+        raise MonitorgenError(f"--images must be at least 1, got {images}")
+    sheet = contact_sheet(preview_tiles(dataset, images, split), columns=5, tile=tile)
+    out = Path(out)
+    if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise MonitorgenError(f"{out}: the sheet is written as .png or .jpg")
+    write_image(out, sheet)
+    return out

@@ -1,0 +1,209 @@
+"""Label quality of a dataset measured against the simulator: ``monitorgen quality DATASET``.
+
+Owns the comparison of the auto-labels (``DATASET/labels``) with the capture's exact ground truth
+(``CAPTURE/poses/*/ground_truth.png``): IoU per class and per part (intersections and unions summed over
+all poses, so big and small poses weigh by their pixels), instances found vs placed, and the boundary
+F-score at 2 px. Writes ``DATASET/quality.json`` and prints a table. The only module that reads ground
+truth next to auto-labels; it must never feed anything back into the labels.
+
+Definitions (per pose, then summed):
+
+* IoU(c) = |pred = c and gt = c| / |pred = c or gt = c|, for every class c and every part p;
+* an instance of the ground truth is *found* when an auto-label instance of the same class overlaps it
+  with IoU >= 0.5 (then the match is unique); *placed* counts the manifest's objects, *visible* those with
+  ground-truth pixels;
+* boundary F (Csurka et al. 2013; DAVIS's F): boundary pixels of a mask are those whose 3 x 3 erosion
+  removes them; precision = share of predicted boundary pixels within ``tolerance`` px of a ground-truth
+  boundary pixel, recall the converse, F = 2 P R / (P + R), counts summed over poses per class.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import labels as L
+from .dataset import read_dataset, read_manifest
+from .errors import MonitorgenError
+from .io import write_json
+
+GOALS = {"object_iou": 0.98, "seal_iou": 0.95}
+
+
+@dataclass
+class _Counts:
+    inter: int = 0
+    union: int = 0
+
+    def add(self, pred: np.ndarray, gt: np.ndarray) -> None:
+        self.inter += int((pred & gt).sum())
+        self.union += int((pred | gt).sum())
+
+    @property
+    def iou(self) -> float | None:
+        return self.inter / self.union if self.union else None
+
+
+@dataclass
+class _Boundary:
+    pred_hit: int = 0
+    pred_total: int = 0
+    gt_hit: int = 0
+    gt_total: int = 0
+
+    @property
+    def f(self) -> float | None:
+        if not self.pred_total or not self.gt_total:
+            return None
+        p, r = self.pred_hit / self.pred_total, self.gt_hit / self.gt_total
+        return 2 * p * r / (p + r) if p + r else 0.0
+
+
+def boundary(mask: np.ndarray) -> np.ndarray:
+    """Pixels of ``mask`` that a 3 x 3 erosion removes (the inner boundary)."""
+    m = mask.astype(np.uint8)
+    return (m - cv2.erode(m, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)).astype(bool)
+
+
+def boundary_counts(pred: np.ndarray, gt: np.ndarray, tolerance: int = 2) -> tuple[int, int, int, int]:
+    """(pred boundary pixels near gt boundary, pred boundary pixels, gt near pred, gt boundary pixels)."""
+    bp, bg = boundary(pred), boundary(gt)
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * tolerance + 1, 2 * tolerance + 1))
+    near_g = cv2.dilate(bg.astype(np.uint8), disc).astype(bool)
+    near_p = cv2.dilate(bp.astype(np.uint8), disc).astype(bool)
+    return int((bp & near_g).sum()), int(bp.sum()), int((bg & near_p).sum()), int(bg.sum())
+
+
+def boundary_f(pred: np.ndarray, gt: np.ndarray, tolerance: int = 2) -> float:
+    """Boundary F-score of one mask pair (1.0 when both are empty)."""
+    b = _Boundary(*boundary_counts(pred, gt, tolerance))
+    if not b.pred_total and not b.gt_total:
+        return 1.0
+    return b.f or 0.0
+
+
+def match_instances(pred: L.LabelMap, gt: L.LabelMap, threshold: float = 0.5) -> tuple[int, int, int]:
+    """(ground-truth instances, found, spurious predictions): class-aware matching at IoU >= threshold."""
+    def things(lm: L.LabelMap) -> dict[tuple[int, int], np.ndarray]:
+        out = {}
+        for c in L.THING_IDS:
+            for i in np.unique(lm.instance[(lm.semantic == c) & (lm.instance > 0)]):
+                out[(c, int(i))] = (lm.semantic == c) & (lm.instance == i)
+        return out
+
+    g, p = things(gt), things(pred)
+    matched = set()
+    found = 0
+    for (c, _), gm in g.items():
+        for key, pm in p.items():
+            if key[0] != c or key in matched:
+                continue
+            inter = int((gm & pm).sum())
+            if inter and inter / int((gm | pm).sum()) >= threshold:
+                matched.add(key)
+                found += 1
+                break
+    return len(g), found, len(p) - len(matched)
+
+
+@dataclass
+class QualityReport:
+    classes: dict[str, dict] = field(default_factory=dict)
+    parts: dict[str, dict] = field(default_factory=dict)
+    instances: dict[str, int] = field(default_factory=dict)
+    poses: int = 0
+    worst_poses: list[dict] = field(default_factory=list)
+    goals: dict[str, bool] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"poses": self.poses, "classes": self.classes, "parts": self.parts, "instances": self.instances,
+                "goals": self.goals, "worst_poses": self.worst_poses}
+
+
+def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> QualityReport:
+    """Compare every labelled pose of ``dataset`` with its capture's ground truth."""
+    dataset = Path(dataset)
+    meta = read_dataset(dataset)
+    capture = Path(capture) if capture else Path(meta["capture"])
+    manifest = read_manifest(capture)
+    by_id = {p["id"]: p for p in manifest["poses"]}
+    first_label = {}
+    for im in meta["images"]:
+        first_label.setdefault(im["pose"], im["label"])
+    if not first_label:
+        raise MonitorgenError(f"{dataset}: holds no labelled images")
+    cls = {c: _Counts() for c in range(1, len(L.SEMANTIC_CLASSES))}
+    bnd = {c: _Boundary() for c in range(1, len(L.SEMANTIC_CLASSES))}
+    parts = {p: _Counts() for p in range(1, len(L.PART_CLASSES))}
+    placed = visible = found = spurious = 0
+    per_pose = []
+    for pid, rel in first_label.items():
+        if pid not in by_id:
+            raise MonitorgenError(f"{capture / 'manifest.json'}: has no pose {pid} (dataset from another capture?)")
+        pred = L.LabelMap.read(dataset / rel)
+        gt = L.LabelMap.read(capture / by_id[pid]["ground_truth"])
+        if pred.shape != gt.shape:
+            raise MonitorgenError(f"{dataset / rel}: size {pred.shape} differs from the ground truth's {gt.shape}")
+        worst = 1.0
+        for c in cls:
+            pm, gm = pred.semantic == c, gt.semantic == c
+            cls[c].add(pm, gm)
+            for attr, v in zip(("pred_hit", "pred_total", "gt_hit", "gt_total"), boundary_counts(pm, gm, tolerance)):
+                setattr(bnd[c], attr, getattr(bnd[c], attr) + v)
+            u = int((pm | gm).sum())
+            if c in L.THING_IDS and u:
+                worst = min(worst, int((pm & gm).sum()) / u)
+        for p in parts:
+            parts[p].add(pred.part == p, gt.part == p)
+        n_gt, n_found, n_spur = match_instances(pred, gt)
+        placed += len(by_id[pid].get("objects", []))
+        visible += n_gt
+        found += n_found
+        spurious += n_spur
+        per_pose.append({"pose": pid, "min_object_iou": round(worst, 4), "missed": n_gt - n_found})
+    rep = QualityReport(poses=len(first_label))
+    for c, counts in cls.items():  # pixels_union: to judge how much a small class's IoU can be trusted
+        rep.classes[L.SEMANTIC_CLASSES[c]] = {"iou": counts.iou, "boundary_f": bnd[c].f,
+                                              "pixels_union": counts.union}
+    for p, counts in parts.items():
+        rep.parts[L.PART_CLASSES[p]] = {"iou": counts.iou, "pixels_union": counts.union}
+    rep.instances = {"placed": placed, "visible": visible, "found": found, "spurious": spurious}
+    per_pose.sort(key=lambda r: r["min_object_iou"])
+    rep.worst_poses = per_pose[:5]
+    thing_ious = [rep.classes[L.SEMANTIC_CLASSES[c]]["iou"] for c in L.THING_IDS]
+    seal = rep.parts["transfusion_bag_seal"]["iou"]
+    rep.goals = {
+        "object_iou>=0.98": all(v is None or v >= GOALS["object_iou"] for v in thing_ious),
+        "seal_iou>=0.95": seal is None or seal >= GOALS["seal_iou"],
+        "every_instance_found": found == visible,
+    }
+    return rep
+
+
+def format_table(rep: QualityReport) -> str:
+    """The report as a plain-text table."""
+    def f(v):
+        return "  -   " if v is None else f"{v:.4f}"
+
+    lines = [f"label quality over {rep.poses} poses (auto-labels vs simulator ground truth)",
+             f"{'class':<24}{'IoU':>8}{'bound.F@2':>11}{'pixels':>10}"]
+    for name, c in rep.classes.items():
+        lines.append(f"{name:<24}{f(c['iou']):>8}{f(c['boundary_f']):>11}{c['pixels_union']:>10}")
+    lines.append(f"{'part':<24}{'IoU':>8}")
+    for name, p in rep.parts.items():
+        lines.append(f"{name:<24}{f(p['iou']):>8}{'':>11}{p['pixels_union']:>10}")
+    i = rep.instances
+    lines.append(f"instances: placed {i['placed']}, visible {i['visible']}, found {i['found']}, "
+                 f"spurious {i['spurious']}")
+    lines.append("goals: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in rep.goals.items()))
+    return "\n".join(lines)
+
+
+def run_quality(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> QualityReport:
+    """``monitorgen quality``: evaluate, write ``DATASET/quality.json``, return the report."""
+    rep = evaluate(dataset, capture, tolerance)
+    write_json(Path(dataset) / "quality.json", rep.as_dict() | {"tolerance_px": tolerance})
+    return rep
