@@ -1,0 +1,251 @@
+"""Part-panoptic fusion (EfficientPPS section 2.1.3) and its ablations M_B, M_C, M_T; EfficientPS panoptic fusion.
+
+Everything here is a pure function of one image's logits and detections (no modules, no weights), so every
+rule is testable on constructed tensors. Logits are indexed by dataset id (:mod:`monitorgen.labels`):
+semantic ``(C, H, W)`` over semantic ids, part ``(P, H, W)`` over global part ids (0 = no part).
+
+Agreement functions
+-------------------
+EfficientPS's panoptic agreement of an instance's mask logit A and its class's semantic logit B::
+
+    F(A, B) = (sigmoid(A) + sigmoid(B)) * (A + B)
+
+EfficientPPS's part-semantic agreement, with sigma'(x) = 2 sigmoid(x) - 1 in [-1, 1]::
+
+    paper:   G(a, b) = (sigma'(a) + sigma'(b)) * (a + b)
+    signed:  G(a, b) = |sigma'(a) + sigma'(b)| * (a + b)          (the default, ``agreement="signed"``)
+
+The paper's G is even, G(-a, -b) = G(a, b): two heads agreeing that a class is *absent* (both logits very
+negative) give the same large positive logit as two heads agreeing that it is present, so an argmax over
+fused logits picks absent classes, and the "uncertain head yields the other head's logit" criterion fails for
+negative logits (G(0, b) = |b| sigma'(|b|)). The signed form equals the paper's wherever sigma'(a) + sigma'(b)
+>= 0 (in particular whenever both heads lean "present") and keeps the sign of a + b otherwise; it meets the
+three criteria for logits of either sign:
+
+* agreement: a, b >> 0 gives ~2 (a + b) (amplified; a, b << 0 gives ~2 (a + b), an amplified "absent");
+* disagreement: a >> 0 >> b with a ~ -b gives ~0;
+* uncertainty: a ~ 0 gives ~ |sigma'(b)| b -> b for a confident b.
+
+Part-semantic fusion (M_P)
+--------------------------
+Semantic-wise: for a class c with parts, the part logits of its parts are flattened by a max (the pixel
+belongs to *any* part of c) and fused with c's semantic logit. A class without parts (void, table,
+medical_bag, bottle) is fused with the part head's "no part" logit: that is its part-level evidence ("not
+one of the parts of a multi-part class"), and fusing every class keeps all enhanced logits on one scale
+(leaving some classes unfused would make the amplified ones win argmaxes by scale alone).
+Part-wise: each part p is fused with its parent class's semantic logit; "no part" is fused with the
+max semantic logit over the classes without parts. The part label is the argmax of the fused part logits.
+
+Panoptic fusion (EfficientPS)
+-----------------------------
+Detections with score >= ``score_thresh`` are taken in score order; each one's mask logits are pasted into
+its box (zero outside). An instance whose foreground (mask logit > 0) lies more than ``overlap_thresh``
+under higher-scoring instances is dropped. For each kept instance, F(mask logits, semantic logits of its
+class inside its box) gives the fused instance logits; a pixel belongs to the instance with the largest fused
+logit when that logit is positive. Other pixels take the semantic argmax if it is a stuff class (void if it is
+a thing class no instance claims); a stuff class covering fewer than ``min_stuff_area`` pixels becomes void.
+
+Ablations
+---------
+* M_B: panoptic fusion of the raw semantic logits; part = argmax of the raw part logits (may conflict).
+* M_C (consensus): as M_B, then every pixel whose part and semantic class disagree becomes void in the
+  semantic, instance and part channels.
+* M_T (top-down): as M_B, then the part of every disagreeing pixel becomes 0; semantic and instance stay.
+
+A (semantic s, part p) pair agrees when p = 0 and s has no parts, or p != 0 and p's parent is s.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from monitorgen import labels
+
+FUSIONS = ("M_B", "M_C", "M_T", "M_P")
+
+
+def sigma_prime(x: torch.Tensor) -> torch.Tensor:
+    """The sigmoid rescaled to [-1, 1]: 2 sigmoid(x) - 1 (= tanh(x / 2))."""
+    return 2.0 * torch.sigmoid(x) - 1.0
+
+
+def part_semantic_agreement(part_logit: torch.Tensor, semantic_logit: torch.Tensor, agreement: str = "signed") -> torch.Tensor:
+    """G(a, b) (module docstring): ``"signed"`` |s'(a)+s'(b)| (a+b), or ``"paper"`` (s'(a)+s'(b)) (a+b)."""
+    gate = sigma_prime(part_logit) + sigma_prime(semantic_logit)
+    if agreement == "signed":
+        gate = gate.abs()
+    elif agreement != "paper":
+        raise ValueError(f"agreement must be 'signed' or 'paper', got {agreement!r}")
+    return gate * (part_logit + semantic_logit)
+
+
+def panoptic_agreement(mask_logit: torch.Tensor, semantic_logit: torch.Tensor) -> torch.Tensor:
+    """EfficientPS: (sigmoid(A) + sigmoid(B)) * (A + B)."""
+    return (torch.sigmoid(mask_logit) + torch.sigmoid(semantic_logit)) * (mask_logit + semantic_logit)
+
+
+def _classes_without_parts(num_semantic: int) -> list[int]:
+    return [c for c in range(num_semantic) if not labels.PARTS_OF.get(c)]
+
+
+def semantic_wise_fusion(semantic_logits: torch.Tensor, part_logits: torch.Tensor, agreement: str = "signed") -> torch.Tensor:
+    """Enhanced semantic logits (C, H, W): each class's logit fused with its part evidence (see module doc)."""
+    enhanced = []
+    for c in range(semantic_logits.shape[0]):
+        parts = labels.PARTS_OF.get(c, ())
+        evidence = part_logits[list(parts)].amax(dim=0) if parts else part_logits[labels.NO_PART]
+        enhanced.append(part_semantic_agreement(evidence, semantic_logits[c], agreement))
+    return torch.stack(enhanced)
+
+
+def part_wise_fusion(semantic_logits: torch.Tensor, part_logits: torch.Tensor, agreement: str = "signed") -> torch.Tensor:
+    """Enhanced part logits (P, H, W): each part fused with its parent's semantic logit (see module doc)."""
+    without_parts = _classes_without_parts(semantic_logits.shape[0])
+    enhanced = []
+    for p in range(part_logits.shape[0]):
+        if p == labels.NO_PART:
+            parent = semantic_logits[without_parts].amax(dim=0)
+        else:
+            parent = semantic_logits[labels.PART_PARENT[p]]
+        enhanced.append(part_semantic_agreement(part_logits[p], parent, agreement))
+    return torch.stack(enhanced)
+
+
+def consistency_table(num_semantic: int, num_parts: int, device=None) -> torch.Tensor:
+    """Bool (C, P): whether semantic id s and part id p agree (p = 0 for classes without parts, else parent)."""
+    table = torch.zeros(num_semantic, num_parts, dtype=torch.bool, device=device)
+    for s in _classes_without_parts(num_semantic):
+        table[s, labels.NO_PART] = True
+    for p, parent in labels.PART_PARENT.items():
+        if p < num_parts and parent < num_semantic:
+            table[parent, p] = True
+    return table
+
+
+def conflicts(semantic: torch.Tensor, part: torch.Tensor, num_semantic: int, num_parts: int) -> torch.Tensor:
+    """Bool map of pixels whose semantic id and part id disagree."""
+    return ~consistency_table(num_semantic, num_parts, semantic.device)[semantic, part]
+
+
+def paste_mask_logits(mask_logits: torch.Tensor, boxes: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """(N, M, M) RoI mask logits -> (N, H, W), resized bilinearly into each (rounded, clipped) box; 0 outside."""
+    h, w = size
+    out = mask_logits.new_zeros((mask_logits.shape[0], h, w))
+    for i, (box, logits) in enumerate(zip(boxes.tolist(), mask_logits)):
+        x0, y0 = max(0, int(box[0])), max(0, int(box[1]))
+        x1, y1 = min(w, max(x0 + 1, int(round(box[2])))), min(h, max(y0 + 1, int(round(box[3]))))
+        if x1 <= x0 or y1 <= y0:
+            continue
+        # Resize onto the whole unclipped box, then crop: the mask stays aligned when the box leaves the image.
+        bx0, by0 = int(box[0]), int(box[1])
+        bw, bh = max(1, int(round(box[2])) - bx0), max(1, int(round(box[3])) - by0)
+        resized = F.interpolate(logits[None, None], size=(bh, bw), mode="bilinear", align_corners=False)[0, 0]
+        out[i, y0:y1, x0:x1] = resized[y0 - by0 : y1 - by0, x0 - bx0 : x1 - bx0]
+    return out
+
+
+def panoptic_fusion(
+    semantic_logits: torch.Tensor,
+    boxes: torch.Tensor,
+    labels_: torch.Tensor,
+    scores: torch.Tensor,
+    mask_logits: torch.Tensor,
+    score_thresh: float = 0.5,
+    overlap_thresh: float = 0.5,
+    min_stuff_area: int = 64,
+) -> dict[str, torch.Tensor]:
+    """EfficientPS panoptic fusion of one image (module doc).
+
+    semantic_logits (C, H, W); boxes (N, 4) xyxy pixels; labels_ (N,) semantic ids of things; scores (N,);
+    mask_logits (N, M, M) per-RoI logits of each detection's own class.
+    Returns ``semantic`` and ``instance`` (H, W) int64 (instance ids 1..K, 0 for stuff/void) and
+    ``instance_index`` (K,) int64, the detection index of instance id k + 1.
+    """
+    num_classes, h, w = semantic_logits.shape
+    device = semantic_logits.device
+    semantic = semantic_logits.argmax(dim=0)
+    thing = torch.zeros(num_classes, dtype=torch.bool, device=device)
+    thing[list(labels.THING_IDS)] = True
+    semantic = torch.where(thing[semantic], torch.zeros_like(semantic), semantic)  # unclaimed things -> void
+    instance = torch.zeros((h, w), dtype=torch.long, device=device)
+    index = torch.zeros(0, dtype=torch.long, device=device)
+
+    order = [int(i) for i in torch.argsort(scores, descending=True) if float(scores[i]) >= score_thresh]
+    pasted = paste_mask_logits(mask_logits[order], boxes[order], (h, w)) if order else None
+    occupied = torch.zeros((h, w), dtype=torch.bool, device=device)
+    kept = []
+    for j in range(len(order)):
+        foreground = pasted[j] > 0
+        area = int(foreground.sum())
+        if area == 0 or int((foreground & occupied).sum()) > overlap_thresh * area:
+            continue
+        occupied |= foreground
+        kept.append(j)
+    if kept:
+        fused = []
+        for j in kept:
+            d = order[j]
+            x0, y0, x1, y1 = boxes[d].tolist()
+            semantic_in_box = torch.zeros((h, w), dtype=semantic_logits.dtype, device=device)
+            ys, xs = slice(max(0, int(y0)), max(0, int(round(y1)))), slice(max(0, int(x0)), max(0, int(round(x1))))
+            semantic_in_box[ys, xs] = semantic_logits[int(labels_[d])][ys, xs]
+            # Both logits are 0 outside the box, so the fused logit is exactly 0 there.
+            fused.append(panoptic_agreement(pasted[j], semantic_in_box))
+        best, which = torch.stack(fused).max(dim=0)
+        claimed = best > 0
+        kept_labels = labels_[[order[j] for j in kept]].to(torch.long)
+        instance = torch.where(claimed, which + 1, instance)
+        semantic = torch.where(claimed, kept_labels[which], semantic)
+        index = torch.tensor([order[j] for j in kept], dtype=torch.long, device=device)
+        instance, index = renumber_instances(instance, index)
+    for stuff_id in labels.STUFF_IDS:
+        region = semantic == stuff_id
+        if 0 < int(region.sum()) < min_stuff_area:
+            semantic[region] = labels.VOID
+    return {"semantic": semantic, "instance": instance, "instance_index": index}
+
+
+def renumber_instances(instance: torch.Tensor, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Drop instance ids that own no pixel and renumber the rest 1..K in order; ``index[k]`` follows id k + 1."""
+    present = torch.unique(instance[instance > 0])
+    remap = torch.zeros(len(index) + 1, dtype=torch.long, device=instance.device)
+    remap[present] = torch.arange(1, len(present) + 1, device=instance.device)
+    return remap[instance], index[present - 1]
+
+
+def fuse(
+    semantic_logits: torch.Tensor,
+    part_logits: torch.Tensor,
+    boxes: torch.Tensor,
+    labels_: torch.Tensor,
+    scores: torch.Tensor,
+    mask_logits: torch.Tensor,
+    fusion: str = "M_P",
+    agreement: str = "signed",
+    score_thresh: float = 0.5,
+    overlap_thresh: float = 0.5,
+    min_stuff_area: int = 64,
+) -> dict[str, torch.Tensor]:
+    """One image's ``semantic``, ``instance``, ``part`` (H, W int64 dataset ids) and ``instance_index``."""
+    if fusion not in FUSIONS:
+        raise ValueError(f"unknown fusion {fusion!r}; choose one of {', '.join(FUSIONS)}")
+    num_semantic, num_parts = semantic_logits.shape[0], part_logits.shape[0]
+    if fusion == "M_P":
+        semantic_for_panoptic = semantic_wise_fusion(semantic_logits, part_logits, agreement)
+        part = part_wise_fusion(semantic_logits, part_logits, agreement).argmax(dim=0)
+    else:
+        semantic_for_panoptic = semantic_logits
+        part = part_logits.argmax(dim=0)
+    out = panoptic_fusion(
+        semantic_for_panoptic, boxes, labels_, scores, mask_logits, score_thresh, overlap_thresh, min_stuff_area
+    )
+    if fusion in ("M_C", "M_T"):
+        conflict = conflicts(out["semantic"], part, num_semantic, num_parts)
+        part = torch.where(conflict, torch.zeros_like(part), part)
+        if fusion == "M_C":
+            out["semantic"] = torch.where(conflict, torch.zeros_like(out["semantic"]), out["semantic"])
+            instance = torch.where(conflict, torch.zeros_like(out["instance"]), out["instance"])
+            out["instance"], out["instance_index"] = renumber_instances(instance, out["instance_index"])
+    out["part"] = part
+    return out
