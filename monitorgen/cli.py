@@ -37,6 +37,44 @@ def main() -> None:
 # --- commands are added below, one per verb -------------------------------------------------------
 
 
+# capture (monitorgen.capture)
+@main.command()
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Capture folder to write (re-running the same command resumes).")
+@click.option("--poses", type=int, default=20, show_default=True, help="Camera poses (viewpoint + objects).")
+@click.option("--textures", type=int, default=4, show_default=True, help="Textured frames per pose.")
+@click.option("--size", type=int, default=480, show_default=True, help="Image side in pixels (square).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed: same seed, same bytes.")
+@click.option("--overlap", is_flag=True, help="Let objects overlap (stacked).")
+@click.option("--texture-dir", type=click.Path(path_type=Path), default=None,
+              help="Folder of images (e.g. dtd/images) instead of the generated DTD-like textures.")
+@click.option("--clean", is_flag=True, help="No camera realism (noise, exposure, screen non-uniformity...).")
+@click.option("--objects", type=(int, int), default=(2, 4), show_default=True, help="Objects per pose: MIN MAX.")
+@click.option("--distance", type=(float, float), default=(0.30, 0.42), show_default=True,
+              help="Camera distance to the screen centre, metres: MIN MAX.")
+@click.option("--elevation", type=(float, float), default=(65.0, 90.0), show_default=True,
+              help="Camera elevation above the screen, degrees: MIN MAX.")
+@click.option("--azimuth", type=(float, float), default=(-180.0, 180.0), show_default=True,
+              help="Camera azimuth around the screen centre, degrees: MIN MAX.")
+@click.option("--no-shadows", is_flag=True, help="Skip the shadow pass (about 3x faster RGB).")
+def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, objects, distance, elevation, azimuth,
+            no_shadows):
+    """Render blue, black and textured frames with exact ground truth from a robot flange camera."""
+    from .capture import run_capture
+    from .config import CaptureConfig, SceneConfig, ViewpointConfig
+    from .realism import RealismConfig
+
+    cfg = CaptureConfig(
+        out=out, poses=poses, textures=textures, size=size, seed=seed, texture_dir=texture_dir,
+        scene=SceneConfig(objects=tuple(objects), overlap=overlap, shadows=not no_shadows),
+        viewpoints=ViewpointConfig(distance=tuple(distance), elevation=tuple(elevation), azimuth=tuple(azimuth)),
+        realism=RealismConfig(enabled=not clean),
+    )
+    summary = run_capture(cfg)
+    click.echo(f"{out}: {summary.poses_total} poses ({summary.poses_rendered} rendered now, "
+               f"{summary.frames_per_second:.1f} frames/s); manifest {out / 'manifest.json'}")
+
+
 # mask / quality / preview (monitorgen.dataset, monitorgen.quality, monitorgen.preview)
 @main.command()
 @click.argument("capture_dir", type=click.Path(path_type=Path))

@@ -69,6 +69,8 @@ class SceneRenderer:
             opt.sitegroup[:] = 0
             self._options[hide_films] = opt
         self._texture_size = scene.screen.texture_shape[0] * scene.screen.texture_shape[1] * scene.screen.texture_shape[2]
+        self.reference_light = self._calibrate()
+        """Ambient + diffuse light on the lit screen centre (see :meth:`set_screen_emission`)."""
 
     # --- screen ---------------------------------------------------------------------------------------
     def set_screen_texture(self, image: np.ndarray) -> None:
@@ -83,8 +85,59 @@ class SceneRenderer:
         mujoco.mjr_uploadTexture(self.model, self._renderer._mjr_context, screen.texture_id)
 
     def set_screen_emission(self, emission: float) -> None:
-        """Screen material emission in (0, 1]; takes effect at the next :meth:`update`."""
-        self.model.mat_emission[self.scene.screen.material_id] = emission
+        """Make the screen's brightness ``emission + (1 - emission) * L(x) / L_ref``; effective at :meth:`update`.
+
+        MuJoCo's fixed lighting colours a textured emissive surface as ``tex * rgba * (e' + L(x))``, where
+        ``L(x)`` is the light falling on it (ambient + diffuse, shadowed) and ``e'`` the material emission,
+        without clamping the sum before the texture multiplies it. A real screen emits its picture and
+        reflects a little room light. Choosing ``rgba = (1 - emission) / L_ref`` and
+        ``e' = emission * L_ref / (1 - emission)`` gives the brightness above: exactly the texture where the
+        screen is lit as at its centre (``L_ref``, measured once by :meth:`_calibrate`), slightly darker in
+        shadows and away from the key light. ``emission = 1`` shows the texture exactly everywhere.
+        """
+        if not 0.0 < emission <= 1.0:
+            raise ValueError(f"screen emission must lie in (0, 1], got {emission}")
+        # emission = 1 is the limit gain -> 0 (lights have no share); a tiny gain keeps the formula.
+        gain = max(1.0 - emission, 1e-6) / self.reference_light
+        m = self.scene.screen.material_id
+        self.model.mat_rgba[m] = (gain, gain, gain, 1.0)
+        self.model.mat_emission[m] = emission / gain
+
+    def _calibrate(self) -> float:
+        """Light ``L_ref`` reaching the screen centre, unshadowed, seen from straight above.
+
+        Renders a uniform grey texture with emission 0 and white material from a free camera 0.4 m above
+        the centre (the headlight then falls as in a top view) and reads the centre pixel: grey * L_ref.
+        """
+        import mujoco as mj
+
+        m = self.scene.screen.material_id
+        saved = self.model.mat_rgba[m].copy(), float(self.model.mat_emission[m])
+        data = mj.MjData(self.model)
+        self.scene.pose_scene(data, np.zeros(len(self.scene.arm_qpos_adr)), [])
+        # Fold the arm out of the way: its shadow must not fall on the centre.
+        data.qpos[self.scene.arm_qpos_adr] = (np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0, 0.0)
+        mj.mj_kinematics(self.model, data)
+        mj.mj_camlight(self.model, data)
+        camera = mj.MjvCamera()
+        camera.type = mj.mjtCamera.mjCAMERA_FREE
+        camera.lookat[:] = self.scene.screen.centre
+        camera.distance, camera.elevation, camera.azimuth = 0.4, -90.0, 90.0
+        self.model.mat_rgba[m] = (1.0, 1.0, 1.0, 1.0)
+        self.model.mat_emission[m] = 0.0
+        grey = 100
+        self.set_screen_texture(np.full(self.scene.screen.texture_shape, grey, np.uint8))
+        self._renderer.update_scene(data, camera=camera, scene_option=self._options[False])
+        shadows = bool(self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW])
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        image = self.rgb()
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        self.model.mat_rgba[m], self.model.mat_emission[m] = saved
+        h, w = image.shape[:2]
+        centre = image[h // 2 - 2: h // 2 + 3, w // 2 - 2: w // 2 + 3].astype(float).mean()
+        if not 1.0 < centre < 254.0:
+            raise RuntimeError(f"screen light calibration read {centre:.1f} (expected 1..254)")
+        return centre / grey
 
     # --- drawing ----------------------------------------------------------------------------------------
     def update(self, data: mujoco.MjData, hide_films: bool = False) -> None:

@@ -16,8 +16,9 @@
 
   <asset>
     <!-- 16:9 placeholder, resized by SceneConfig.texture_size. -->
-    <texture name="screen" type="2d" builtin="flat" width="512" height="288" rgb1="0 0 1" rgb2="0 0 1"/>
-    <!-- emission 1: the screen shows its texture; per pose the renderer lowers it slightly (realism). -->
+    <texture name="screen" type="2d" colorspace="linear" builtin="flat" width="512" height="288" rgb1="0 0 1" rgb2="0 0 1"/>
+    <!-- The renderer sets rgba and emission per pose so that the screen shows its texture exactly where lit at
+         the reference level (see monitorgen.render.SceneRenderer.set_screen_emission). -->
     <material name="screen" texture="screen" emission="1" rgba="1 1 1 1" specular="0.08" shininess="0.6"/>
     <material name="bezel" rgba="0.06 0.06 0.07 1" specular="0.3" shininess="0.5"/>
     <texture name="wood" type="2d" builtin="flat" width="64" height="64" rgb1="0.55 0.42 0.3"

@@ -21,9 +21,9 @@ from ..labels import CENTER, NO_PART, OTHER, SEAL
 from .description import GeomPart, Look, ObjectAsset
 
 # Foil: nearly clear, very glossy (the specular highlights are what a camera sees of it).
-FOIL = Look((0.92, 0.96, 1.0, 0.2), specular=0.9, shininess=0.95)
-RIM = Look((0.90, 0.94, 0.98, 0.3), specular=0.8, shininess=0.9)
-CLEAR_FLUID = Look((0.86, 0.93, 1.0, 0.14), specular=0.6, shininess=0.8)
+FOIL = Look((0.86, 0.91, 0.96, 0.13), specular=0.9, shininess=0.95)
+RIM = Look((0.86, 0.9, 0.95, 0.22), specular=0.8, shininess=0.9)
+CLEAR_FLUID = Look((0.8, 0.9, 0.98, 0.08), specular=0.6, shininess=0.8)
 BROWN_FLUID = Look((0.82, 0.55, 0.24, 0.5), specular=0.6, shininess=0.8)
 MILKY_FLUID = Look((0.96, 0.95, 0.91, 0.78), specular=0.5, shininess=0.7)
 SEAL_PLASTIC = Look((0.93, 0.93, 0.96, 0.96), specular=0.5, shininess=0.6)

@@ -1,0 +1,342 @@
+"""The capture: for each pose, place objects, move the arm, render blue, black and textured frames plus the
+simulator's ground truth, and write them to ``OUT`` in the frozen manifest format.
+
+Owns the per-pose loop, the ground-truth composition (:func:`compose_ground_truth`, pure numpy), atomic
+pose folders (written under ``poses/.pose_XXXXX.tmp`` and renamed when complete), the manifest (rewritten
+after every pose, listing complete poses only), resume and the argument check against an existing capture.
+Must not import the mask pipeline or the network (data flows one way: capture -> mask -> model).
+
+Determinism: pose ``i`` draws everything (objects, view, camera settings, textures, sensor noise) from
+``numpy.random.default_rng([seed, i])``, so a pose's bytes depend only on the arguments and its index: a
+resumed capture equals an uninterrupted one.
+
+Layout of OUT (see docs/capture.md)::
+
+    OUT/manifest.json
+    OUT/poses/pose_00000/{blue,black,textured_00,...}.png, ground_truth.png, depth.npy, record.json
+"""
+
+from __future__ import annotations
+
+import io as _io
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import labels as L
+from .config import CaptureConfig
+from .errors import MonitorgenError
+from .io import encode_image, read_json, write_json
+from .labels import LabelMap
+
+MANIFEST_FORMAT = "monitorgen-capture"
+MANIFEST_VERSION = 1
+POSES_DIR = "poses"
+BLUE = np.array([0, 0, 255], np.uint8)
+BLACK = np.array([0, 0, 0], np.uint8)
+
+
+def pose_id(index: int) -> str:
+    return f"pose_{index:05d}"
+
+
+def pose_rng(seed: int, index: int) -> np.random.Generator:
+    """The one generator of pose ``index``: independent of every other pose, so resume is exact."""
+    return np.random.default_rng([seed, index])
+
+
+# --- ground truth (pure numpy) ------------------------------------------------------------------------
+
+
+def compose_ground_truth(front: np.ndarray, behind: np.ndarray, semantic: np.ndarray, slot: np.ndarray,
+                         part: np.ndarray, film: np.ndarray, slot_instance: np.ndarray) -> LabelMap:
+    """Label map from two segmentation passes (geom id per pixel, -1 = none).
+
+    ``front`` is the normal pass (transparent geoms drawn solid, so a bag's foil is front-most);
+    ``behind`` the same view with films hidden. Semantic class and instance come from the front geom; the
+    part too, except where the front geom is a film and the geom behind it belongs to the same object:
+    there the annotator sees (and labels) the part through the foil, e.g. the seal's nozzle under the
+    welded port film. The lookup tables are indexed by geom id + 1 (see ``GeomLabels``);
+    ``slot_instance[s]`` is the instance id of pool slot ``s`` (0 when not placed).
+    """
+    f = front + 1
+    b = behind + 1
+    slot_f = slot[f]
+    instance_of_slot = np.append(slot_instance, 0).astype(np.uint8)  # index -1 (no object) -> 0
+    instance = instance_of_slot[slot_f]
+    sem = semantic[f].copy()
+    prt = part[f].copy()
+    through = film[f] & (slot_f >= 0) & (slot[b] == slot_f)
+    prt[through] = part[b][through]
+    # A parked (unplaced) object can never be seen; an instance-less thing pixel would be a bug upstream.
+    sem[(instance == 0) & (slot_f >= 0)] = L.VOID
+    prt[instance == 0] = L.NO_PART
+    return LabelMap(sem, instance, prt)
+
+
+# --- the per-pose renderer ----------------------------------------------------------------------------
+
+
+@dataclass
+class PoseResult:
+    """Everything one pose writes: frames by file stem, the label map, depth, and its manifest record."""
+
+    frames: dict[str, np.ndarray]
+    ground_truth: LabelMap
+    depth: np.ndarray
+    record: dict[str, Any]
+
+
+class PoseRenderer:
+    """Holds the compiled scene, the GL renderer, the viewpoint sampler and the texture source of a capture.
+
+    Creating one builds the model and the GL context (about a second); :meth:`render` makes one pose.
+    Reusable outside the CLI (the demo and the benchmark use it).
+    """
+
+    def __init__(self, cfg: CaptureConfig) -> None:
+        from .realism import sample_camera_settings  # noqa: F401  (fail early if realism is missing)
+        from .render import SceneRenderer
+        from .scene import SceneDescription, default_pool
+        from .scene.builder import build_scene
+        from .textures import texture_source
+        from .viewpoints import ViewpointSampler
+
+        if cfg.scene.arm != "own":
+            raise MonitorgenError(
+                "arm 'menagerie' is not available in this build: use the default arm (--arm own)"
+            )
+        self.cfg = cfg
+        th, tw = cfg.scene.texture_size
+        self.textures = texture_source(cfg.texture_dir, max(th, tw))
+        self.scene = build_scene(
+            SceneDescription(pool=default_pool(), texture_size=(th, tw), image_size=cfg.size)
+        )
+        self.data = self.scene.make_data()
+        self.renderer = SceneRenderer(self.scene, cfg.size, cfg.size, shadows=cfg.scene.shadows)
+        self.viewpoints = ViewpointSampler(self.scene, cfg.viewpoints, cfg.size, cfg.size)
+        self._uniform = {
+            "blue": np.broadcast_to(BLUE, (th, tw, 3)).copy(),
+            "black": np.broadcast_to(BLACK, (th, tw, 3)).copy(),
+        }
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def _screen_texture(self, image: np.ndarray) -> np.ndarray:
+        """Centre-crop a square source texture to the screen's 16:9 texture (no stretching)."""
+        th, tw = self.cfg.scene.texture_size
+        h, w = image.shape[:2]
+        y, x = (h - th) // 2, (w - tw) // 2
+        return np.ascontiguousarray(image[y: y + th, x: x + tw])
+
+    def render(self, index: int) -> PoseResult:
+        from .realism import CameraSettings, apply_camera, apply_screen_appearance, sample_camera_settings
+        from .render import intrinsics, world_T_camera
+        from .scene.placement import place_objects
+
+        cfg = self.cfg
+        rng = pose_rng(cfg.seed, index)
+        scene = self.scene
+        placements = place_objects(scene.pool, cfg.scene.objects, scene.screen.centre,
+                                   cfg.scene.placement_half_extent, cfg.scene.overlap, cfg.scene.min_gap, rng)
+        view = self.viewpoints.sample(rng)
+        realism = cfg.realism.enabled
+        # Clean captures record the identity settings (and draw nothing from rng for them).
+        settings = sample_camera_settings(cfg.realism, rng) if realism else CameraSettings.identity()
+        sources = [("blue", "uniform:blue", self._uniform["blue"]), ("black", "uniform:black", self._uniform["black"])]
+        texture_names = []
+        for k in range(cfg.textures):
+            name, image = self.textures.sample(rng)
+            texture_names.append(name)
+            sources.append((f"textured_{k:02d}", name, self._screen_texture(image)))
+
+        scene.pose_scene(self.data, view.joint_angles, placements)
+        r = self.renderer
+        r.set_screen_emission(settings.screen_emission if realism else 1.0)
+        r.update(self.data)
+        frames: dict[str, np.ndarray] = {}
+        for stem, _, texture in sources:
+            if realism:
+                texture = apply_screen_appearance(texture, settings)
+            r.set_screen_texture(texture)
+            image = r.rgb()
+            frames[stem] = apply_camera(image, settings, rng) if realism else image
+        depth = r.depth()
+        front = r.segmentation()
+        r.update(self.data, hide_films=True)
+        behind = r.segmentation()
+
+        slot_instance = np.zeros(len(scene.pool), np.int32)
+        for p in placements:
+            slot_instance[p.slot] = p.instance
+        gl = scene.labels
+        gt = compose_ground_truth(front, behind, gl.semantic, gl.slot, gl.part, gl.film, slot_instance)
+
+        pid = pose_id(index)
+        rel = f"{POSES_DIR}/{pid}"
+        objects = []
+        for p in placements:
+            asset = scene.pool[p.slot]
+            objects.append({
+                "class": asset.class_name, "class_id": asset.class_id, "instance": p.instance,
+                "asset": asset.name, "position": list(p.position), "quat_wxyz": list(p.quat_wxyz),
+                "yaw": p.yaw, "half_extent": [float(v) for v in asset.half_extent()],
+            })
+        record = {
+            "id": pid,
+            "blue": f"{rel}/blue.png",
+            "black": f"{rel}/black.png",
+            "textured": [f"{rel}/textured_{k:02d}.png" for k in range(cfg.textures)],
+            "textures": texture_names,
+            "ground_truth": f"{rel}/ground_truth.png",
+            "depth": f"{rel}/depth.npy",
+            "camera": {
+                "K": intrinsics(scene.model, scene.camera_id, cfg.size, cfg.size).tolist(),
+                "world_T_camera": world_T_camera(self.data, scene.camera_id).tolist(),
+                "width": cfg.size,
+                "height": cfg.size,
+            },
+            "objects": objects,
+            "joint_angles": [float(q) for q in view.joint_angles],
+            "viewpoint": {"distance": view.distance, "elevation_deg": float(np.rad2deg(view.elevation)),
+                          "azimuth_deg": float(np.rad2deg(view.azimuth)), "roll_deg": float(np.rad2deg(view.roll)),
+                          "attempts": view.attempts},
+            "camera_settings": settings.to_json(),
+        }
+        return PoseResult(frames, gt, depth.astype(np.float32), record)
+
+
+# --- writing, manifest, resume ------------------------------------------------------------------------
+
+
+def write_pose(out: Path, result: PoseResult) -> None:
+    """Write a pose into ``poses/.<id>.tmp`` and rename it to ``poses/<id>`` once every file is there."""
+    pid = result.record["id"]
+    final = out / POSES_DIR / pid
+    tmp = out / POSES_DIR / f".{pid}.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    for stem, image in result.frames.items():
+        (tmp / f"{stem}.png").write_bytes(encode_image(image, ".png"))
+    (tmp / "ground_truth.png").write_bytes(encode_image(result.ground_truth.encode(), ".png"))
+    buf = _io.BytesIO()
+    np.save(buf, result.depth, allow_pickle=False)
+    (tmp / "depth.npy").write_bytes(buf.getvalue())
+    write_json(tmp / "record.json", result.record)
+    if final.exists():
+        shutil.rmtree(final)
+    tmp.rename(final)
+
+
+def manifest_header(cfg: CaptureConfig) -> dict[str, Any]:
+    return {
+        "format": MANIFEST_FORMAT,
+        "version": MANIFEST_VERSION,
+        "seed": cfg.seed,
+        "arguments": cfg.arguments(),
+        "image_size": [cfg.size, cfg.size],
+        "classes": list(L.SEMANTIC_CLASSES),
+        "thing_ids": list(L.THING_IDS),
+        "parts": list(L.PART_CLASSES),
+        "part_parent": {str(k): v for k, v in L.PART_PARENT.items()},
+    }
+
+
+def complete_poses(out: Path, poses: int) -> dict[int, dict[str, Any]]:
+    """Records of the poses whose folders are complete (renamed into place, record.json readable)."""
+    done = {}
+    for index in range(poses):
+        record = out / POSES_DIR / pose_id(index) / "record.json"
+        if record.is_file():
+            try:
+                done[index] = read_json(record)
+            except MonitorgenError:
+                continue
+    return done
+
+
+def write_manifest(out: Path, cfg: CaptureConfig, records: dict[int, dict[str, Any]]) -> None:
+    manifest = manifest_header(cfg)
+    manifest["poses"] = [records[i] for i in sorted(records)]
+    write_json(out / "manifest.json", manifest)
+
+
+def check_out(cfg: CaptureConfig) -> None:
+    """Refuse an OUT that is a file, a non-empty folder without a capture, or a capture of other arguments."""
+    out = cfg.out
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise MonitorgenError(f"--out {out}: exists and is not a directory")
+    manifest_path = out / "manifest.json"
+    if not manifest_path.is_file():
+        if any(out.iterdir()):
+            raise MonitorgenError(f"--out {out}: folder is not empty and holds no capture (no manifest.json)")
+        return
+    manifest = read_json(manifest_path)
+    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
+        raise MonitorgenError(f"{manifest_path}: not a monitorgen capture manifest")
+    theirs, ours = manifest.get("arguments", {}), cfg.arguments()
+    if theirs != ours:
+        keys = sorted(k for k in set(theirs) | set(ours) if theirs.get(k) != ours.get(k))
+        raise MonitorgenError(
+            f"--out {out}: holds a capture made with other arguments (differs in: {', '.join(keys)}); "
+            "use another --out or the same arguments"
+        )
+
+
+@dataclass
+class CaptureSummary:
+    out: Path
+    poses_total: int
+    poses_rendered: int
+    frames_rendered: int
+    seconds: float
+
+    @property
+    def frames_per_second(self) -> float:
+        return self.frames_rendered / self.seconds if self.seconds > 0 else float("nan")
+
+
+def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] | None = None) -> CaptureSummary:
+    """Make (or complete) the capture described by ``cfg``; see the module docstring.
+
+    Every check that can fail on the user's input runs before the first byte is written: arguments, the
+    texture folder, OUT, the GL backend.
+    """
+    from tqdm import tqdm
+
+    cfg.validate()
+    check_out(cfg)
+    renderer = PoseRenderer(cfg)  # texture dir, scene files and GL context checked here
+    try:
+        out = cfg.out
+        (out / POSES_DIR).mkdir(parents=True, exist_ok=True)
+        for stale in (out / POSES_DIR).glob(".pose_*.tmp"):
+            shutil.rmtree(stale)  # a pose in flight when the last run was killed
+        records = complete_poses(out, cfg.poses)
+        write_manifest(out, cfg, records)
+        todo = [i for i in range(cfg.poses) if i not in records]
+        frames_per_pose = 2 + cfg.textures
+        t0 = time.perf_counter()
+        with tqdm(total=cfg.poses, initial=len(records), desc="capture", unit="pose", file=sys.stderr,
+                  disable=not cfg.progress, dynamic_ncols=True) as bar:
+            for index in todo:
+                result = renderer.render(index)
+                write_pose(out, result)
+                records[index] = result.record
+                write_manifest(out, cfg, records)
+                if on_pose is not None:
+                    on_pose(index, result)
+                bar.update(1)
+        seconds = time.perf_counter() - t0
+    finally:
+        renderer.close()
+    return CaptureSummary(cfg.out, cfg.poses, len(todo), len(todo) * frames_per_pose, seconds)
