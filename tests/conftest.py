@@ -1,0 +1,52 @@
+"""Shared fixtures: tiny REAL captures (MuJoCo renders on the CPU), made once per test session.
+
+* ``tiny_capture``: camera realism on (the default product path), 128 x 128, 2 poses, 2 textured frames.
+* ``tiny_capture_clean``: the same arguments with ``--clean`` (no realism).
+
+Both are folders in the frozen capture format (see docs/capture.md): ``manifest.json`` plus ``poses/``.
+Tests must treat them as read-only (copy them with ``copy_capture`` to modify). Each takes about a second.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+TINY = dict(poses=2, textures=2, size=128, seed=0)
+
+
+def make_tiny_capture(out: Path, clean: bool, **overrides) -> Path:
+    """Run a real capture into ``out`` (tiny by default) and return ``out``."""
+    from monitorgen.capture import run_capture
+    from monitorgen.config import CaptureConfig
+    from monitorgen.realism import RealismConfig
+
+    args = {**TINY, **overrides}
+    run_capture(CaptureConfig(out=out, realism=RealismConfig(enabled=not clean), progress=False, **args))
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_capture(tmp_path_factory) -> Path:
+    """A 2-pose, 128 px capture with camera realism on (read-only)."""
+    return make_tiny_capture(tmp_path_factory.mktemp("tiny_capture") / "capture", clean=False)
+
+
+@pytest.fixture(scope="session")
+def tiny_capture_clean(tmp_path_factory) -> Path:
+    """The same capture with --clean: no realism (read-only)."""
+    return make_tiny_capture(tmp_path_factory.mktemp("tiny_capture_clean") / "capture", clean=True)
+
+
+@pytest.fixture
+def copy_capture(tmp_path):
+    """Copy a session capture into this test's tmp folder, to modify it safely."""
+
+    def copy(src: Path) -> Path:
+        dst = tmp_path / f"copy_of_{src.parent.name}"
+        shutil.copytree(src, dst)
+        return dst
+
+    return copy
