@@ -107,11 +107,16 @@ def decode_srgb(image: np.ndarray) -> np.ndarray:
 
 
 def encode_srgb(linear: np.ndarray) -> np.ndarray:
-    """float32 linear light (clipped to [0, 1]) -> uint8 sRGB."""
-    # (a bare float would be read by OpenCV as the Scalar (v, 0, 0, 0): give every channel its bound)
-    scaled = cv2.min(cv2.max(linear, (0.0, 0.0, 0.0, 0.0)), (1.0, 1.0, 1.0, 1.0))
-    idx = (scaled * _F32(_ENCODE_LEVELS - 1) + _F32(0.5)).astype(np.uint16)
-    return np.take(_encode_lut(), idx)
+    """float32 linear light (clipped to [0, 1]) -> uint8 sRGB. Overwrites nothing: ``linear`` is kept."""
+    return _encode_inplace(linear.copy())
+
+
+def _encode_inplace(linear: np.ndarray) -> np.ndarray:
+    """:func:`encode_srgb` that scales and clips ``linear`` in place (saves two large temporaries)."""
+    np.multiply(linear, _F32(_ENCODE_LEVELS - 1), out=linear)
+    np.add(linear, _F32(0.5), out=linear)
+    np.clip(linear, 0.0, _F32(_ENCODE_LEVELS - 1), out=linear)
+    return np.take(_encode_lut(), linear.astype(np.uint16))
 
 
 @functools.lru_cache(maxsize=1)
@@ -122,9 +127,9 @@ def _normal_table() -> np.ndarray:
     return q.astype(_F32)
 
 
-def standard_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+def standard_normal(rng: np.random.Generator, shape: tuple[int, ...], out: np.ndarray | None = None) -> np.ndarray:
     """float32 standard normals drawn from ``rng`` through a 65,536-entry quantile table (see module doc)."""
-    return np.take(_normal_table(), rng.integers(0, 65536, size=shape, dtype=np.uint16))
+    return np.take(_normal_table(), rng.integers(0, 65536, size=shape, dtype=np.uint16), out=out)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -273,45 +278,46 @@ def _check_rgb(image: np.ndarray, what: str) -> None:
         raise ValueError(f"{what} must be an H x W x 3 uint8 RGB image, got {image.dtype} {image.shape}")
 
 
-@functools.lru_cache(maxsize=8)
-def _screen_uv(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+@functools.lru_cache(maxsize=4)
+def _screen_fields(h: int, w: int, s: CameraSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel gain and offset of the screen, ``x -> gain * x + offset``, for one pose's settings (cached:
+    a pose applies the same settings to its blue, black and every textured screen)."""
     u = (np.arange(w, dtype=_F32) + _F32(0.5)) / _F32(w)
     v = (np.arange(h, dtype=_F32) + _F32(0.5)) / _F32(h)
-    return np.broadcast_to(u[None, :], (h, w)), np.broadcast_to(v[:, None], (h, w))
+    u, v = u[None, :], v[:, None]
+    c, sn = math.cos(s.gradient_angle), math.sin(s.gradient_angle)
+    d = np.clip(((u - _F32(0.5)) * _F32(c) + (v - _F32(0.5)) * _F32(sn)) * _F32(math.sqrt(2.0)), -1.0, 1.0)
+    g = _F32(1.0) - _F32(s.gradient_strength) * (_F32(0.5) + _F32(0.5) * d)
+    # glare radius in screen widths; v scaled by the aspect so the spot is round on a non-square screen
+    du, dv = u - _F32(s.glare_u), (v - _F32(s.glare_v)) * _F32(h / w)
+    blob = np.exp((du * du + dv * dv) * _F32(-0.5 / s.glare_radius**2)) * _F32(s.glare_strength)
+    gain = np.broadcast_to(g * _F32(1.0 - s.black_level), (h, w))
+    offset = g * _F32(s.black_level) + blob
+    return cv2.merge([np.ascontiguousarray(gain)] * 3), cv2.merge([offset] * 3)
 
 
 def apply_screen_appearance(texture: np.ndarray, settings: CameraSettings) -> np.ndarray:
     """The monitor's look, on a texture before it is uploaded: the same settings for one pose's blue, black
     and textured screens.
 
-    In linear light: ``x -> lum + s (x - lum)`` (desaturation), ``x -> b + (1 - b) x`` (black level),
-    ``x -> g(u, v) x`` with ``g = 1 - strength * (0.5 + 0.5 d)`` and ``d`` in [-1, 1] the position along
-    ``gradient_angle`` (gradient), then ``x -> x + glare * exp(-r^2 / (2 radius^2))`` (a reflection, added
-    after the screen's own light). Returns a new uint8 image; identity settings return an equal copy.
+    In linear light: ``x -> lum + s (x - lum)`` (desaturation, one 3 x 3 colour matrix),
+    ``x -> g(u, v) (b + (1 - b) x)`` (black level, then the gradient ``g = 1 - strength (0.5 + 0.5 d)``
+    with ``d`` in [-1, 1] the position along ``gradient_angle``), then
+    ``x -> x + glare exp(-r^2 / (2 radius^2))`` (a reflection, added after the screen's own light).
+    Returns a new uint8 image; identity settings return an equal copy.
     """
     _check_rgb(texture, "texture")
     s = settings
     if s.saturation == 1.0 and s.black_level == 0.0 and s.gradient_strength == 0.0 and s.glare_strength == 0.0:
         return texture.copy()
     lin = decode_srgb(texture)
-    h, w = lin.shape[:2]
     if s.saturation != 1.0:
-        lum = lin @ _LUMA
-        lin = cv2.addWeighted(lin, s.saturation, cv2.merge([lum, lum, lum]), 1.0 - s.saturation, 0.0)
-    if s.black_level:
-        lin = lin * _F32(1.0 - s.black_level) + _F32(s.black_level)
-    u, v = _screen_uv(h, w)
-    if s.gradient_strength:
-        c, sn = math.cos(s.gradient_angle), math.sin(s.gradient_angle)
-        d = np.clip(((u - _F32(0.5)) * _F32(c) + (v - _F32(0.5)) * _F32(sn)) * _F32(math.sqrt(2.0)), -1.0, 1.0)
-        gain = _F32(1.0) - _F32(s.gradient_strength) * (_F32(0.5) + _F32(0.5) * d)
-        lin = cv2.multiply(lin, cv2.merge([gain, gain, gain]))
-    if s.glare_strength:
-        # radius in screen widths; v scaled by the aspect so the spot is round on a non-square screen
-        du, dv = u - _F32(s.glare_u), (v - _F32(s.glare_v)) * _F32(h / w)
-        blob = np.exp((du * du + dv * dv) * _F32(-0.5 / s.glare_radius**2)) * _F32(s.glare_strength)
-        lin = cv2.add(lin, cv2.merge([blob, blob, blob]))
-    return encode_srgb(lin)
+        matrix = s.saturation * np.eye(3) + (1.0 - s.saturation) * np.ones((3, 1)) * _LUMA[None, :]
+        lin = cv2.transform(lin, matrix.astype(_F32))
+    gain, offset = _screen_fields(lin.shape[0], lin.shape[1], s)
+    cv2.multiply(lin, gain, dst=lin)
+    cv2.add(lin, offset, dst=lin)
+    return _encode_inplace(lin)
 
 
 def apply_camera(image: np.ndarray, settings: CameraSettings, rng: np.random.Generator) -> np.ndarray:
@@ -332,17 +338,20 @@ def apply_camera(image: np.ndarray, settings: CameraSettings, rng: np.random.Gen
     else:
         lin = decode_srgb(image)
         if gains != (1.0, 1.0, 1.0):
-            lin = cv2.multiply(lin, (*gains, 0.0))
+            cv2.multiply(lin, (*gains, 0.0), dst=lin)
         if blurred:
             lin = cv2.GaussianBlur(lin, (0, 0), s.blur_sigma)
         if noisy:
-            lin = cv2.min(lin, (1.0, 1.0, 1.0, 1.0))  # the sensor saturates before it adds noise
-            std = cv2.sqrt(lin * _F32(s.shot_noise) + _F32(s.read_noise**2))
-            lin = cv2.add(lin, cv2.multiply(std, standard_normal(rng, lin.shape)))
-        out = encode_srgb(lin)
+            cv2.min(lin, (1.0, 1.0, 1.0, 1.0), dst=lin)  # the sensor saturates before it adds noise
+            std = cv2.addWeighted(lin, s.shot_noise, lin, 0.0, s.read_noise**2)  # a x + b^2
+            cv2.sqrt(std, dst=std)
+            cv2.multiply(std, standard_normal(rng, lin.shape), dst=std)
+            cv2.add(lin, std, dst=lin)
+        out = _encode_inplace(lin)
     if s.jpeg_quality is not None:
         # OpenCV's JPEG expects BGR: convert so that luma and chroma are separated as a camera does
-        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(s.jpeg_quality)])
+        params = [cv2.IMWRITE_JPEG_QUALITY, int(s.jpeg_quality)]
+        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), params)
         if not ok:
             raise RuntimeError("JPEG encoding failed")
         out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)

@@ -130,11 +130,12 @@ def _noise(
     ``freq`` is in cycles per image width; ``stretch`` > 1 squeezes the field across ``angle`` (features
     ``stretch`` times longer along ``angle`` than across it); ``warp`` displaces the sampling points by a
     second noise field of frequency ``warp_freq`` (in image widths). The field is sampled on a ``res`` x
-    ``res`` grid (by default about 6 samples per cycle of its finest octave) and resized to ``size``.
+    ``res`` grid (by default about 6 samples per cycle of its finest octave, at most ``size / 2``) and resized
+    to ``size``.
     """
     finest = freq * stretch * (2.0 ** (octaves - 1))
-    if res is None:
-        res = int(np.clip(6 * finest, 24, size))
+    if res is None:  # 6 samples per finest cycle, at most half the texture's resolution (cubic upsampling)
+        res = int(np.clip(6 * finest, 24, max(24, size // 2)))
     res = min(res, size)
     gen = FastNoiseLite(_seed(rng))
     gen.noise_type = _NOISE_TYPES[kind]
@@ -181,6 +182,15 @@ def _frac(x: np.ndarray) -> np.ndarray:
     return x - np.floor(x)
 
 
+def _parity(x: np.ndarray) -> np.ndarray:
+    """``x mod 2`` for integer-valued float arrays (numpy's float ``%`` is several times slower)."""
+    return x - _F32(2) * np.floor(x * _F32(0.5))
+
+
+def _round(x: np.ndarray) -> np.ndarray:
+    return np.floor(x + _F32(0.5))
+
+
 def _hash01(i: np.ndarray, j: np.ndarray, salt: int) -> np.ndarray:
     """A deterministic pseudo-random value in [0, 1) per integer cell (i, j): per-cell colour jitter."""
     h = (i.astype(np.int64) * 73856093) ^ (j.astype(np.int64) * 19349663) ^ np.int64(salt)
@@ -195,7 +205,7 @@ def _lattice(a: np.ndarray, b: np.ndarray, n: float, row_offset: float = 0.0):
     """
     bn = b * _F32(n)
     j = np.floor(bn)
-    an = a * _F32(n) + _F32(row_offset) * (j % 2)
+    an = a * _F32(n) + _F32(row_offset) * _parity(j)
     i = np.floor(an)
     return i, j, an - i - _F32(0.5), bn - j - _F32(0.5)
 
@@ -378,7 +388,7 @@ def _braided(size, rng):
     # a braid is a column of diagonal lobes leaning left on one half and right on the other, the halves
     # offset by half a lobe: the strands cross over the centre line alternately
     right = (x > 0).astype(_F32)
-    s = b * _F32(2.2 * n) + np.abs(x) * _F32(1.6) + _F32(0.5) * right + _F32(0.5) * (np.floor(col) % 2)
+    s = b * _F32(2.2 * n) + np.abs(x) * _F32(1.6) + _F32(0.5) * right + _F32(0.5) * _parity(np.floor(col))
     t = _frac(s)
     lobe = np.sqrt(np.clip(_F32(1) - (_F32(2) * t - _F32(1)) ** 2, 0, 1))
     lobe = lobe * np.sqrt(np.clip(_F32(1) - (_F32(2) * np.abs(x)) ** 4, 0, 1))  # rounded braid sides
@@ -428,7 +438,7 @@ def _chequered(size, rng):
     if rng.uniform() < 0.4:  # a cloth or floor is rarely perfectly flat
         w = _noise(rng, size, 1.5, octaves=2) - _F32(0.5)
         a, b = a + _F32(0.03) * w, b - _F32(0.03) * w
-    parity = (np.floor(a * _F32(n)) + np.floor(b * _F32(n))) % 2
+    parity = _parity(np.floor(a * _F32(n)) + np.floor(b * _F32(n)))
     pal = _palette(rng, 2)
     return _tint(_pick(parity, pal), _noise(rng, size, 20, octaves=2), 0.15)
 
@@ -637,15 +647,15 @@ def _honeycombed(size, rng):
     x, y = a * n, b * n
     sq3 = _F32(np.sqrt(3.0))
     # nearest centre of two rectangular lattices (1 x sqrt3, the second offset by half) = hexagonal lattice
-    ax, ay = x - np.round(x), y - sq3 * np.round(y / sq3)
-    bx, by = x - _F32(0.5) - np.round(x - _F32(0.5)), y - sq3 / 2 - sq3 * np.round((y - sq3 / 2) / sq3)
+    ax, ay = x - _round(x), y - sq3 * _round(y / sq3)
+    bx, by = x - _F32(0.5) - _round(x - _F32(0.5)), y - sq3 / 2 - sq3 * _round((y - sq3 / 2) / sq3)
     use_a = ax * ax + ay * ay < bx * bx + by * by
     qx, qy = np.where(use_a, ax, bx), np.where(use_a, ay, by)
     cx, cy = x - qx, y - qy
     qx, qy = np.abs(qx), np.abs(qy)
     hexd = np.maximum(qx, qx * _F32(0.5) + qy * (sq3 / 2)) * _F32(2)  # 1 on the cell wall
     wall = _smoothstep(0.82, 0.9, hexd)
-    cell = _hash01(np.round(cx * 2), np.round(cy * 4), _seed(rng))
+    cell = _hash01(_round(cx * 2), _round(cy * 4), _seed(rng))
     fill = _mix(_fill(size, pal[1]), pal[2], cell * _F32(0.5)) * (_F32(0.55) + _F32(0.45) * hexd)[..., None]
     return _mix(fill, pal[0] * 0.5 + 0.5 * pal[2], wall)
 
@@ -658,7 +668,7 @@ def _weave(size, rng, n, width, group, gap_colour_dark):
     xa, xb = sa - ia - _F32(0.5), sb - ib - _F32(0.5)  # position across a thread of each family
     on_a = np.abs(xa) < _F32(width / 2)  # inside a vertical (warp) thread
     on_b = np.abs(xb) < _F32(width / 2)
-    warp_over = ((np.floor(ia / group) + np.floor(ib / group)) % 2) == 0
+    warp_over = _parity(np.floor(ia / group) + np.floor(ib / group)) == 0
     show_a = on_a & (warp_over | ~on_b)
     show_b = on_b & ~show_a
     # a thread is a cylinder: darker at its edges; dips where it passes under the other family
@@ -668,11 +678,13 @@ def _weave(size, rng, n, width, group, gap_colour_dark):
     dip_b = _F32(0.75) + _F32(0.25) * np.cos(_TAU * (sa / _F32(2 * group)))
     fibre_a = _noise(rng, size, n / 2, angle=np.pi / 2, stretch=8, res=size // 2)
     fibre_b = _noise(rng, size, n / 2, angle=0.0, stretch=8, res=size // 2)
-    col_a = _tint(_fill(size, pal[0]), fibre_a, 0.35) * (cyl_a * dip_a)[..., None]
-    col_b = _tint(_fill(size, pal[1]), fibre_b, 0.35) * (cyl_b * dip_b)[..., None]
+    # one colour index and one brightness per pixel: warp thread, weft thread or the gap between threads
+    which = np.where(show_a, _F32(0), np.where(show_b, _F32(1), _F32(2)))
+    light_a = cyl_a * dip_a * (_F32(0.825) + _F32(0.35) * fibre_a)
+    light_b = cyl_b * dip_b * (_F32(0.825) + _F32(0.35) * fibre_b)
+    light = np.where(show_a, light_a, np.where(show_b, light_b, _F32(1)))
     gap = pal[2] * (0.25 if gap_colour_dark else 1.0)
-    rgb = np.where(show_a[..., None], col_a, np.where(show_b[..., None], col_b, gap.astype(_F32)))
-    return rgb.astype(_F32)
+    return _pick(which, np.stack([pal[0], pal[1], gap])) * light[..., None]
 
 
 @_family("woven", "periodic")
@@ -886,23 +898,21 @@ def _scaly(size, rng):
     j0 = np.floor(y / h)
     best_r = np.full((size, size), 2.0, _F32)
     best_dy = np.zeros((size, size), _F32)
-    best_i = np.zeros((size, size), _F32)
-    best_j = np.zeros((size, size), _F32)
+    best_key = np.zeros((size, size), _F32)  # i * 4096 + j of the scale on top
     for dj in (2, 1, 0, -1):  # upper rows overlap lower ones: the lower crescent of each scale shows
         j = j0 + _F32(dj)
-        off = _F32(0.5) * (j % 2)
-        i = np.round(x - off)
+        off = _F32(0.5) * _parity(j)
+        i = _round(x - off)
         dx, dy = x - (i + off), y - j * h
         r = np.sqrt(dx * dx + dy * dy) / radius
         inside = r < 1
         best_r = np.where(inside, r, best_r)
-        best_dy = np.where(inside, dy / radius, best_dy)
-        best_i = np.where(inside, i, best_i)
-        best_j = np.where(inside, j, best_j)
-    tone = _hash01(best_i, best_j, _seed(rng))
-    body = _mix(_fill(size, pal[1]), pal[2], tone)
-    light = (_F32(0.6) + _F32(0.4) * np.clip(best_dy, 0, 1)) * (_F32(1) - _F32(0.6) * _smoothstep(0.88, 1.0, best_r))
-    return body * light[..., None]
+        best_dy = np.where(inside, dy, best_dy)
+        best_key = np.where(inside, i * _F32(4096) + j, best_key)
+    tone = _hash01(best_key, best_key * 0, _seed(rng))
+    light = (_F32(0.6) + _F32(0.4) * np.clip(best_dy / radius, 0, 1)) * (
+        _F32(1) - _F32(0.6) * _smoothstep(0.88, 1.0, best_r))
+    return _mix(_fill(size, pal[1]), pal[2], tone) * light[..., None]
 
 
 @_family("smeared", "noise")
@@ -1059,7 +1069,7 @@ def _wrinkled(size, rng):
     ang = rng.uniform(0, np.pi)
     h = np.zeros((size, size), _F32)
     for k in range(3):
-        f = _noise(rng, size, rng.uniform(3, 8), octaves=3, fractal="ridged", angle=ang + rng.uniform(-0.6, 0.6),
+        f = _noise(rng, size, rng.uniform(3, 8), octaves=2, fractal="ridged", angle=ang + rng.uniform(-0.6, 0.6),
                    stretch=rng.uniform(1.5, 4), warp=0.05, warp_freq=2)
         h += f * _F32(0.5**k)
     h *= _F32(1 / 1.75)
