@@ -224,12 +224,14 @@ def _hsv(h: float, s: float, v: float) -> np.ndarray:
     return np.array(colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1))), _F32)
 
 
+_LIGHTNESS = np.array([0.3, 0.6, 0.1], _F32)
 PALETTE_SCHEMES = ("blue", "dark", "blue_dark", "analogous", "complementary", "earth", "grey", "vivid")
 _SCHEME_WEIGHTS = np.array([0.15, 0.12, 0.08, 0.2, 0.15, 0.14, 0.07, 0.09])
 
 
-def _palette(rng: np.random.Generator, n: int) -> np.ndarray:
-    """``n`` random colours (n x 3 float32 RGB in [0, 1]) from a randomly chosen colour scheme.
+def _palette(rng: np.random.Generator, n: int, min_contrast: float = 0.15) -> np.ndarray:
+    """``n`` random colours (n x 3 float32 RGB in [0, 1]) from a randomly chosen colour scheme, with a
+    lightness spread of at least ``min_contrast`` (fine patterns ask for more, or they vanish).
 
     The blue, dark and blue-dark schemes (35 % together) are on purpose: a background that is itself blue or
     nearly black is where the blue/black screen segmentation must not be fooled.
@@ -257,15 +259,19 @@ def _palette(rng: np.random.Generator, n: int) -> np.ndarray:
             c = _hsv(rng.uniform(), rng.uniform(0.7, 1.0), rng.uniform(0.6, 1.0))
         cols.append(c)
     pal = np.stack(cols)
-    if n >= 2 and np.ptp(pal @ np.array([0.3, 0.6, 0.1], _F32)) < 0.1:
-        # keep the pattern visible: spread the lightness of a palette that came out flat (dark stays dark)
-        lift = rng.permutation(np.linspace(0.0, 0.2, n, dtype=_F32))
-        pal = np.clip(pal * _F32(1.15) + lift[:, None], 0.0, 1.0)
-    return pal
+    lum = pal @ _LIGHTNESS
+    if n >= 2 and np.ptp(lum) < min_contrast:
+        # keep the pattern visible: spread the lightness of a flat palette around its mean (dark stays dark)
+        half = min_contrast / 2
+        centre = float(np.clip(lum.mean(), half + 0.02, 0.98 - half))
+        targets = np.empty(n, _F32)
+        targets[np.argsort(lum)] = np.linspace(centre - half, centre + half, n)
+        pal = np.clip(pal + (targets - lum)[:, None], 0.0, 1.0)
+    return pal.astype(_F32)
 
 
 def _by_lightness(pal: np.ndarray) -> np.ndarray:
-    return pal[np.argsort(pal @ np.array([0.3, 0.6, 0.1], _F32))]
+    return pal[np.argsort(pal @ _LIGHTNESS)]
 
 
 def _ramp(t: np.ndarray, pal: np.ndarray) -> np.ndarray:
@@ -445,7 +451,7 @@ def _chequered(size, rng):
 
 @_family("cobwebbed", "periodic")
 def _cobwebbed(size, rng):
-    pal = _by_lightness(_palette(rng, 3))
+    pal = _by_lightness(_palette(rng, 3, min_contrast=0.3))
     u, v = _uv(size)
     cx, cy = rng.uniform(0.25, 0.75, 2)
     dx, dy = u - _F32(cx), v - _F32(cy)
@@ -480,7 +486,7 @@ def _cracked(size, rng):
 
 @_family("crosshatched", "periodic")
 def _crosshatched(size, rng):
-    pal = _by_lightness(_palette(rng, 2))
+    pal = _by_lightness(_palette(rng, 2, min_contrast=0.35))
     ink = np.zeros((size, size), _F32)
     n = rng.uniform(15, 45)
     base_ang = rng.uniform(0, np.pi)
@@ -489,7 +495,7 @@ def _crosshatched(size, rng):
         s = a * _F32(n * rng.uniform(0.8, 1.25)) + _F32(0.3) * _noise(rng, size, 3)
         d = np.abs(_frac(s) - _F32(0.5)) / _F32(n)
         line = np.exp(-((d / _F32(rng.uniform(1.0, 2.5) * _pixel(size))) ** 2))
-        pressure = _smoothstep(0.25, 0.6, _noise(rng, size, 3, octaves=2))  # hatching is uneven
+        pressure = _F32(0.55) + _F32(0.45) * _smoothstep(0.2, 0.7, _noise(rng, size, 3, octaves=2))  # uneven hand
         ink = np.maximum(ink, line * pressure)
     paper = _tint(_fill(size, pal[1]), _noise(rng, size, 30, octaves=2), 0.1)
     return _mix(paper, pal[0] * 0.5, ink * _F32(0.9))
@@ -508,7 +514,7 @@ def _crystalline(size, rng):
 
 
 def _dots(size, rng, n, radius, row_offset, jitter):
-    pal = _palette(rng, int(rng.integers(2, 4)))
+    pal = _palette(rng, int(rng.integers(2, 4)), min_contrast=0.3)
     a, b = _rotated(size, rng.choice([0.0, np.pi / 4, rng.uniform(0, np.pi)]))
     i, j, x, y = _lattice(a, b, n, row_offset)
     salt = _seed(rng)
@@ -591,7 +597,7 @@ def _frilly(size, rng):
 
 @_family("gauzy", "periodic")
 def _gauzy(size, rng):
-    pal = _palette(rng, 3)
+    pal = _palette(rng, 3, min_contrast=0.25)
     a, b = _rotated(size, rng.uniform(0, np.pi))
     fold = _noise(rng, size, rng.uniform(1, 2.5), octaves=2)
     a = a + _F32(0.05) * fold
@@ -610,7 +616,7 @@ def _gauzy(size, rng):
 
 @_family("grid", "periodic")
 def _grid(size, rng):
-    pal = _palette(rng, 3)
+    pal = _palette(rng, 3, min_contrast=0.3)
     a, b = _rotated(size, rng.choice([0.0, rng.uniform(-0.3, 0.3), np.pi / 4]))
     n = rng.uniform(4, 16)
     w = _F32(rng.uniform(0.8, 4.0) * n / size)
@@ -737,7 +743,7 @@ def _lacelike(size, rng):
 
 @_family("lined", "periodic")
 def _lined(size, rng):
-    pal = _palette(rng, 2)
+    pal = _palette(rng, 2, min_contrast=0.3)
     a, _ = _rotated(size, rng.choice([0.0, np.pi / 2, rng.uniform(0, np.pi)]))
     n = rng.uniform(8, 40)
     s = a * _F32(n) + _F32(rng.uniform(0, 0.6)) * _noise(rng, size, 1.0)
@@ -815,7 +821,7 @@ def _paisley(size, rng):
 
 @_family("perforated", "periodic")
 def _perforated(size, rng):
-    pal = _by_lightness(_palette(rng, 3))
+    pal = _by_lightness(_palette(rng, 3, min_contrast=0.3))
     a, b = _rotated(size, rng.choice([0.0, np.pi / 4, rng.uniform(0, np.pi)]))
     n = rng.uniform(6, 22)
     i, j, x, y = _lattice(a, b, n, rng.choice([0.5, 0.0]))
