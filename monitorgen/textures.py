@@ -487,16 +487,20 @@ def _cracked(size, rng):
 @_family("crosshatched", "periodic")
 def _crosshatched(size, rng):
     pal = _by_lightness(_palette(rng, 2, min_contrast=0.35))
+    # the hand's shading technique: the darker a region, the more layers of hatching cross in it
+    tone = _noise(rng, size, rng.uniform(1.5, 3.5), octaves=3)
     ink = np.zeros((size, size), _F32)
-    n = rng.uniform(15, 45)
+    n = rng.uniform(25, 60)
     base_ang = rng.uniform(0, np.pi)
-    for k in range(int(rng.integers(2, 4))):
-        a, b = _rotated(size, base_ang + k * np.pi / 2 + rng.uniform(-0.25, 0.25))
-        s = a * _F32(n * rng.uniform(0.8, 1.25)) + _F32(0.3) * _noise(rng, size, 3)
+    layers = int(rng.integers(2, 5))
+    for k in range(layers):
+        a, b = _rotated(size, base_ang + k * np.pi / layers + rng.uniform(-0.15, 0.15))
+        s = a * _F32(n * rng.uniform(0.85, 1.2)) + _F32(0.12) * _noise(rng, size, 4)
         d = np.abs(_frac(s) - _F32(0.5)) / _F32(n)
-        line = np.exp(-((d / _F32(rng.uniform(1.0, 2.5) * _pixel(size))) ** 2))
-        pressure = _F32(0.55) + _F32(0.45) * _smoothstep(0.2, 0.7, _noise(rng, size, 3, octaves=2))  # uneven hand
-        ink = np.maximum(ink, line * pressure)
+        line = np.exp(-((d / _F32(rng.uniform(0.9, 1.8) * _pixel(size))) ** 2))
+        # strokes have ends: break each hatch line into dashes along its length
+        dash = _smoothstep(0.3, 0.45, _noise(rng, size, 10, angle=base_ang + k * np.pi / layers, stretch=0.25))
+        ink = np.maximum(ink, line * dash * _smoothstep(k / layers - 0.05, k / layers + 0.05, tone))
     paper = _tint(_fill(size, pal[1]), _noise(rng, size, 30, octaves=2), 0.1)
     return _mix(paper, pal[0] * 0.5, ink * _F32(0.9))
 
@@ -580,19 +584,20 @@ def _freckled(size, rng):
 
 @_family("frilly", "periodic")
 def _frilly(size, rng):
-    a, b = _rotated(size, rng.uniform(-0.4, 0.4) + rng.choice([0, np.pi / 2]))
+    a, b = _rotated(size, rng.uniform(-0.3, 0.3) + rng.choice([0, np.pi / 2]))
     pal = _palette(rng, 3)
     rows = rng.uniform(2.5, 6)
-    k = rng.uniform(10, 24)
+    k = rng.uniform(6, 14)  # folds per unit width
     s = b * _F32(rows)
     row = np.floor(s)
-    wave = np.sin(_TAU * (a * _F32(k) + row * _F32(0.37)))
-    s2 = s + _F32(0.18) * wave
-    row = np.floor(s2)
-    t = s2 - row
-    rgb = _pick(row, pal)
-    ruffle = _F32(0.75) + _F32(0.25) * np.sin(_TAU * (a * _F32(k) + row * _F32(0.37)) + _F32(1.2) * t)
-    return rgb * (ruffle * (_F32(0.45) + _F32(0.55) * np.sqrt(t)))[..., None]
+    t = s - row  # 0 at the top of a ruffle, 1 at its hem
+    phase = _TAU * (a * _F32(k) + row * _F32(0.37))
+    # the hem is scalloped: it hangs lower on each fold's crest; below it, the shadow on the next ruffle
+    hem = _F32(0.8) + _F32(0.16) * np.abs(np.sin(phase * _F32(0.5)))
+    folds = _F32(0.65) + _F32(0.35) * np.cos(phase) * (_F32(0.3) + _F32(0.7) * t)  # folds open toward the hem
+    under = _smoothstep(0.0, 0.06, t - hem)
+    light = folds * (_F32(1) - _F32(0.65) * under) * (_F32(0.6) + _F32(0.4) * np.sqrt(np.minimum(t / hem, 1)))
+    return _pick(row, pal) * light[..., None]
 
 
 @_family("gauzy", "periodic")
@@ -706,20 +711,24 @@ def _interlaced(size, rng):
 @_family("knitted", "periodic")
 def _knitted(size, rng):
     pal = _palette(rng, 2)
-    a, b = _rotated(size, rng.uniform(-0.3, 0.3))
-    n = rng.uniform(8, 22)
+    a, b = _rotated(size, rng.uniform(-0.3, 0.3) + rng.choice([0.0, np.pi]))
+    n = rng.uniform(8, 20)
     x = _frac(a * _F32(n)) - _F32(0.5)
-    y = _frac(b * _F32(n * 0.8) + _F32(0.5) * np.abs(x)) - _F32(0.5)  # V rows: stitches bend down at the sides
-    side = np.sign(x)
-    ang = np.deg2rad(32.0)
-    px = (np.abs(x) - _F32(0.24))
-    p = px * _F32(np.cos(ang)) - y * side * _F32(np.sin(ang)) * side
-    q = px * _F32(np.sin(ang)) + y * _F32(np.cos(ang))
-    d = (p / _F32(0.2)) ** 2 + (q / _F32(0.55)) ** 2
-    loop = np.sqrt(np.clip(_F32(1) - d, 0, 1))
+    y0 = _frac(b * _F32(n * 1.3)) - _F32(0.5)
+    # stockinette: each stitch is a V of two slanted legs, each leg reaching into the row below
+    tilt = np.deg2rad(rng.uniform(22, 32))
+    e1 = (_F32(np.sin(tilt)), _F32(-np.cos(tilt)))  # along a leg, bottom to top (outward)
+    px = np.abs(x) - _F32(0.24)
+    loop = np.zeros((size, size), _F32)
+    for off in (-1.0, 0.0, 1.0):
+        yy = y0 + _F32(off) - _F32(0.25)
+        along = px * e1[0] + yy * e1[1]
+        across = px * -e1[1] + yy * e1[0]
+        d = (across / _F32(0.2)) ** 2 + (along / _F32(0.62)) ** 2
+        loop = np.maximum(loop, np.sqrt(np.clip(_F32(1) - d, 0, 1)))
     fuzz = _noise(rng, size, n * 3, octaves=2, res=size)
-    yarn = _tint(_fill(size, pal[0]), fuzz, 0.35) * (_F32(0.25) + _F32(0.75) * loop)[..., None]
-    return _mix(yarn, pal[1] * 0.2, _smoothstep(0.15, 0.0, loop) * _F32(0.5))
+    yarn = _tint(_fill(size, pal[0]), fuzz, 0.35) * (_F32(0.2) + _F32(0.8) * loop)[..., None]
+    return _mix(yarn, pal[1] * 0.2, _smoothstep(0.12, 0.0, loop) * _F32(0.5))
 
 
 @_family("lacelike", "noise")
