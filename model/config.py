@@ -46,6 +46,7 @@ class EfficientPPSConfig:
     Input
         input_size: the longer image side is scaled to this many pixels inside the network (None: keep size).
         size_divisible: images are padded (bottom/right) to a multiple of this (the backbone's output stride).
+        channels_last: run the convolutions in NHWC memory layout (faster with oneDNN on CPU; see the benchmark).
     Instance head (torchvision Mask R-CNN blocks, sized for scenes with a few objects)
         anchor_sizes: one tuple of anchor sizes (pixels, at network resolution) per FPN level (strides 4..32).
         anchor_aspect_ratios: anchor aspect ratios, shared by all levels.
@@ -58,6 +59,8 @@ class EfficientPPSConfig:
         mask_head_layers / mask_head_channels: depthwise separable 3x3 convs of the mask head at 14 x 14.
     Fusion (inference only; see :mod:`model.fusion`)
         fusion: default fusion variant, ``"M_B" | "M_C" | "M_T" | "M_P"`` (overridable per call).
+        part_agreement: ``"signed"`` (default) or ``"paper"``: the part-semantic agreement function; the paper's
+            literal form is even in its arguments (see :mod:`model.fusion` for why the signed form is used).
         instance_score_thresh: detections below this confidence do not enter panoptic fusion.
         instance_overlap_thresh: an instance whose mask lies more than this fraction under higher-scoring
             instances is dropped.
@@ -83,6 +86,7 @@ class EfficientPPSConfig:
 
     input_size: int | None = 480
     size_divisible: int = 32
+    channels_last: bool = True
 
     anchor_sizes: tuple[tuple[int, ...], ...] = ((32,), (64,), (128,), (256,))
     anchor_aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0)
@@ -108,6 +112,7 @@ class EfficientPPSConfig:
     mask_head_channels: int = 96
 
     fusion: str = "M_P"
+    part_agreement: str = "signed"
     instance_score_thresh: float = 0.5
     instance_overlap_thresh: float = 0.5
     min_stuff_area: int = 64
@@ -120,6 +125,8 @@ class EfficientPPSConfig:
         if self.norm not in NORMS:
             raise ValueError(f"norm must be one of {', '.join(NORMS)}, got {self.norm!r}")
         check_fusion(self.fusion)
+        if self.part_agreement not in ("signed", "paper"):
+            raise ValueError(f"part_agreement must be 'signed' or 'paper', got {self.part_agreement!r}")
         if len(self.anchor_sizes) != 4:
             raise ValueError("anchor_sizes needs one tuple per FPN level (4 levels: strides 4, 8, 16, 32)")
         if not 0 < self.semantic_top_fraction <= 1:

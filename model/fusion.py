@@ -66,8 +66,8 @@ FUSIONS = ("M_B", "M_C", "M_T", "M_P")
 
 
 def sigma_prime(x: torch.Tensor) -> torch.Tensor:
-    """The sigmoid rescaled to [-1, 1]: 2 sigmoid(x) - 1 (= tanh(x / 2))."""
-    return 2.0 * torch.sigmoid(x) - 1.0
+    """The sigmoid rescaled to [-1, 1]: 2 sigmoid(x) - 1, computed as the identical tanh(x / 2) (one kernel)."""
+    return torch.tanh(0.5 * x)
 
 
 def part_semantic_agreement(part_logit: torch.Tensor, semantic_logit: torch.Tensor, agreement: str = "signed") -> torch.Tensor:
@@ -85,31 +85,43 @@ def panoptic_agreement(mask_logit: torch.Tensor, semantic_logit: torch.Tensor) -
     return (torch.sigmoid(mask_logit) + torch.sigmoid(semantic_logit)) * (mask_logit + semantic_logit)
 
 
+def channel_argmax(x: torch.Tensor) -> torch.Tensor:
+    """``x.argmax(dim=0)`` for a (C, H, W) tensor with few channels, ties to the lowest index.
+
+    A running comparison over the C channels: torch's CPU argmax over the leading (strided) dim is ~40x
+    slower at 480 x 480 with 5 classes, and the fusion takes several argmaxes per image.
+    """
+    best, index = x[0], torch.zeros(x.shape[1:], dtype=torch.long, device=x.device)
+    for c in range(1, x.shape[0]):
+        better = x[c] > best
+        best = torch.where(better, x[c], best)
+        index = torch.where(better, torch.full_like(index, c), index)
+    return index
+
+
 def _classes_without_parts(num_semantic: int) -> list[int]:
     return [c for c in range(num_semantic) if not labels.PARTS_OF.get(c)]
 
 
 def semantic_wise_fusion(semantic_logits: torch.Tensor, part_logits: torch.Tensor, agreement: str = "signed") -> torch.Tensor:
     """Enhanced semantic logits (C, H, W): each class's logit fused with its part evidence (see module doc)."""
-    enhanced = []
+    evidence = []
     for c in range(semantic_logits.shape[0]):
         parts = labels.PARTS_OF.get(c, ())
-        evidence = part_logits[list(parts)].amax(dim=0) if parts else part_logits[labels.NO_PART]
-        enhanced.append(part_semantic_agreement(evidence, semantic_logits[c], agreement))
-    return torch.stack(enhanced)
+        evidence.append(part_logits[list(parts)].amax(dim=0) if parts else part_logits[labels.NO_PART])
+    return part_semantic_agreement(torch.stack(evidence), semantic_logits, agreement)
 
 
 def part_wise_fusion(semantic_logits: torch.Tensor, part_logits: torch.Tensor, agreement: str = "signed") -> torch.Tensor:
     """Enhanced part logits (P, H, W): each part fused with its parent's semantic logit (see module doc)."""
     without_parts = _classes_without_parts(semantic_logits.shape[0])
-    enhanced = []
+    parents = []
     for p in range(part_logits.shape[0]):
         if p == labels.NO_PART:
-            parent = semantic_logits[without_parts].amax(dim=0)
+            parents.append(semantic_logits[without_parts].amax(dim=0))
         else:
-            parent = semantic_logits[labels.PART_PARENT[p]]
-        enhanced.append(part_semantic_agreement(part_logits[p], parent, agreement))
-    return torch.stack(enhanced)
+            parents.append(semantic_logits[labels.PART_PARENT[p]])
+    return part_semantic_agreement(part_logits, torch.stack(parents), agreement)
 
 
 def consistency_table(num_semantic: int, num_parts: int, device=None) -> torch.Tensor:
@@ -128,20 +140,35 @@ def conflicts(semantic: torch.Tensor, part: torch.Tensor, num_semantic: int, num
     return ~consistency_table(num_semantic, num_parts, semantic.device)[semantic, part]
 
 
-def paste_mask_logits(mask_logits: torch.Tensor, boxes: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-    """(N, M, M) RoI mask logits -> (N, H, W), resized bilinearly into each (rounded, clipped) box; 0 outside."""
+def _box_window(box: list[float], size: tuple[int, int]) -> tuple[int, int, int, int, int, int, int, int] | None:
+    """Integer box (x0, y0, bw, bh) and its clipped window (cx0, cy0, cx1, cy1) in an image of ``size``."""
     h, w = size
-    out = mask_logits.new_zeros((mask_logits.shape[0], h, w))
+    x0, y0 = int(box[0]), int(box[1])
+    bw, bh = max(1, int(round(box[2])) - x0), max(1, int(round(box[3])) - y0)
+    cx0, cy0, cx1, cy1 = max(0, x0), max(0, y0), min(w, x0 + bw), min(h, y0 + bh)
+    if cx1 <= cx0 or cy1 <= cy0:
+        return None
+    return x0, y0, bw, bh, cx0, cy0, cx1, cy1
+
+
+def _paste_crop(logits: torch.Tensor, window) -> torch.Tensor:
+    """RoI logits (M, M) resized onto the whole (unclipped) box, cropped to the clipped window."""
+    x0, y0, bw, bh, cx0, cy0, cx1, cy1 = window
+    resized = F.interpolate(logits[None, None], size=(bh, bw), mode="bilinear", align_corners=False)[0, 0]
+    return resized[cy0 - y0 : cy1 - y0, cx0 - x0 : cx1 - x0]
+
+
+def paste_mask_logits(mask_logits: torch.Tensor, boxes: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """(N, M, M) RoI mask logits -> (N, H, W), resized bilinearly into each (rounded) box; 0 outside.
+
+    The mask is resized onto the whole box and then clipped, so it stays aligned when the box leaves the image.
+    """
+    out = mask_logits.new_zeros((mask_logits.shape[0], *size))
     for i, (box, logits) in enumerate(zip(boxes.tolist(), mask_logits)):
-        x0, y0 = max(0, int(box[0])), max(0, int(box[1]))
-        x1, y1 = min(w, max(x0 + 1, int(round(box[2])))), min(h, max(y0 + 1, int(round(box[3]))))
-        if x1 <= x0 or y1 <= y0:
-            continue
-        # Resize onto the whole unclipped box, then crop: the mask stays aligned when the box leaves the image.
-        bx0, by0 = int(box[0]), int(box[1])
-        bw, bh = max(1, int(round(box[2])) - bx0), max(1, int(round(box[3])) - by0)
-        resized = F.interpolate(logits[None, None], size=(bh, bw), mode="bilinear", align_corners=False)[0, 0]
-        out[i, y0:y1, x0:x1] = resized[y0 - by0 : y1 - by0, x0 - bx0 : x1 - bx0]
+        window = _box_window(box, size)
+        if window is not None:
+            cx0, cy0, cx1, cy1 = window[4:]
+            out[i, cy0:cy1, cx0:cx1] = _paste_crop(logits, window)
     return out
 
 
@@ -164,7 +191,7 @@ def panoptic_fusion(
     """
     num_classes, h, w = semantic_logits.shape
     device = semantic_logits.device
-    semantic = semantic_logits.argmax(dim=0)
+    semantic = channel_argmax(semantic_logits)
     thing = torch.zeros(num_classes, dtype=torch.bool, device=device)
     thing[list(labels.THING_IDS)] = True
     semantic = torch.where(thing[semantic], torch.zeros_like(semantic), semantic)  # unclaimed things -> void
@@ -172,32 +199,33 @@ def panoptic_fusion(
     index = torch.zeros(0, dtype=torch.long, device=device)
 
     order = [int(i) for i in torch.argsort(scores, descending=True) if float(scores[i]) >= score_thresh]
-    pasted = paste_mask_logits(mask_logits[order], boxes[order], (h, w)) if order else None
     occupied = torch.zeros((h, w), dtype=torch.bool, device=device)
-    kept = []
-    for j in range(len(order)):
-        foreground = pasted[j] > 0
-        area = int(foreground.sum())
-        if area == 0 or int((foreground & occupied).sum()) > overlap_thresh * area:
+    best = torch.zeros((h, w), dtype=semantic_logits.dtype, device=device)  # fused logit of the winner so far
+    kept: list[int] = []
+    box_list = boxes.tolist()
+    # Everything per instance is computed inside its box only: outside it both logits are 0, so the fused
+    # logit is exactly 0 there and can never claim a pixel (claiming needs a fused logit > 0).
+    for d in order:
+        window = _box_window(box_list[d], (h, w))
+        if window is None:
             continue
-        occupied |= foreground
-        kept.append(j)
+        cx0, cy0, cx1, cy1 = window[4:]
+        crop = _paste_crop(mask_logits[d], window)
+        foreground = crop > 0
+        area = int(foreground.sum())
+        region = (slice(cy0, cy1), slice(cx0, cx1))
+        if area == 0 or int((foreground & occupied[region]).sum()) > overlap_thresh * area:
+            continue
+        occupied[region] |= foreground
+        fused = panoptic_agreement(crop, semantic_logits[int(labels_[d])][region])
+        wins = fused > best[region]
+        best[region] = torch.where(wins, fused, best[region])
+        instance[region] = torch.where(wins, torch.full_like(instance[region], len(kept) + 1), instance[region])
+        kept.append(d)
     if kept:
-        fused = []
-        for j in kept:
-            d = order[j]
-            x0, y0, x1, y1 = boxes[d].tolist()
-            semantic_in_box = torch.zeros((h, w), dtype=semantic_logits.dtype, device=device)
-            ys, xs = slice(max(0, int(y0)), max(0, int(round(y1)))), slice(max(0, int(x0)), max(0, int(round(x1))))
-            semantic_in_box[ys, xs] = semantic_logits[int(labels_[d])][ys, xs]
-            # Both logits are 0 outside the box, so the fused logit is exactly 0 there.
-            fused.append(panoptic_agreement(pasted[j], semantic_in_box))
-        best, which = torch.stack(fused).max(dim=0)
-        claimed = best > 0
-        kept_labels = labels_[[order[j] for j in kept]].to(torch.long)
-        instance = torch.where(claimed, which + 1, instance)
-        semantic = torch.where(claimed, kept_labels[which], semantic)
-        index = torch.tensor([order[j] for j in kept], dtype=torch.long, device=device)
+        kept_labels = torch.cat([torch.zeros(1, dtype=torch.long, device=device), labels_[kept].to(torch.long)])
+        semantic = torch.where(instance > 0, kept_labels[instance], semantic)
+        index = torch.tensor(kept, dtype=torch.long, device=device)
         instance, index = renumber_instances(instance, index)
     for stuff_id in labels.STUFF_IDS:
         region = semantic == stuff_id
@@ -233,10 +261,10 @@ def fuse(
     num_semantic, num_parts = semantic_logits.shape[0], part_logits.shape[0]
     if fusion == "M_P":
         semantic_for_panoptic = semantic_wise_fusion(semantic_logits, part_logits, agreement)
-        part = part_wise_fusion(semantic_logits, part_logits, agreement).argmax(dim=0)
+        part = channel_argmax(part_wise_fusion(semantic_logits, part_logits, agreement))
     else:
         semantic_for_panoptic = semantic_logits
-        part = part_logits.argmax(dim=0)
+        part = channel_argmax(part_logits)
     out = panoptic_fusion(
         semantic_for_panoptic, boxes, labels_, scores, mask_logits, score_thresh, overlap_thresh, min_stuff_area
     )

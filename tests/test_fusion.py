@@ -245,3 +245,8 @@ def test_unknown_fusion_is_an_error():
     sem, part, boxes, det_labels, scores, masks, _ = _scene_with_parts()
     with pytest.raises(ValueError, match="unknown fusion"):
         fusion.fuse(sem, part, boxes, det_labels, scores, masks, fusion="M_X")
+
+
+def test_channel_argmax_equals_torch_argmax_including_ties():
+    x = torch.from_numpy(np.random.default_rng(9).integers(0, 3, (5, 7, 9))).float()  # many ties
+    assert torch.equal(fusion.channel_argmax(x), x.argmax(dim=0))

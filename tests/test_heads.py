@@ -53,3 +53,58 @@ def test_semantic_head_learns_a_pixel_labelling():
         opt.step()
         losses.append(float(loss.detach()))
     assert losses[-1] < 0.5 * losses[0]
+
+
+# --- instance head -------------------------------------------------------------------------------------------
+
+from torchvision.models.detection.image_list import ImageList  # noqa: E402
+
+from model.heads.instance import InstanceHead, SeparableRPNHead, to_dataset_ids, to_detector_labels  # noqa: E402
+from monitorgen import labels  # noqa: E402
+
+
+def _instance_head(**kw):
+    torch.manual_seed(0)
+    return InstanceHead(C, anchor_sizes=((8,), (16,), (32,), (64,)), box_representation_size=32, mask_head_channels=16, **kw)
+
+
+def _targets():
+    masks = torch.zeros(2, 64, 64, dtype=torch.uint8)
+    masks[0, 8:40, 10:30] = 1
+    masks[1, 44:60, 36:60] = 1
+    return [
+        {"boxes": torch.tensor([[10.0, 8.0, 30.0, 40.0], [36.0, 44.0, 60.0, 60.0]]), "labels": torch.tensor([1, 3]), "masks": masks},
+        {"boxes": torch.zeros(0, 4), "labels": torch.zeros(0, dtype=torch.long), "masks": torch.zeros(0, 64, 64, dtype=torch.uint8)},
+    ]
+
+
+def test_instance_head_trains_with_torchvision_losses_also_on_an_image_without_objects():
+    head = _instance_head().train()
+    images = ImageList(torch.zeros(2, 3, 64, 64), [(64, 64), (64, 64)])
+    _, losses = head(images, _pyramid(64, batch=2), _targets())
+    assert set(losses) == {"loss_objectness", "loss_rpn_box_reg", "loss_classifier", "loss_box_reg", "loss_mask"}
+    assert all(torch.isfinite(v) for v in losses.values())
+    sum(losses.values()).backward()
+    assert head.roi_heads.mask_head[0][0].weight.grad.abs().sum() > 0
+
+
+def test_instance_head_eval_respects_the_detection_budget():
+    head = _instance_head(box_detections_per_img=5, box_score_thresh=0.0).eval()
+    images = ImageList(torch.zeros(1, 3, 64, 64), [(64, 64)])
+    with torch.no_grad():
+        detections, losses = head(images, _pyramid(64))
+    d = detections[0]
+    assert losses == {} and 0 < len(d["boxes"]) <= 5
+    assert d["masks"].shape[1:] == (1, 28, 28) and float(d["masks"].min()) >= 0 and float(d["masks"].max()) <= 1
+
+
+def test_rpn_and_mask_heads_use_depthwise_separable_convs():
+    head = _instance_head()
+    assert isinstance(head.rpn.head, SeparableRPNHead) and head.rpn.head.conv[0].groups == C
+    assert all(block[0].groups == block[0].in_channels for block in head.roi_heads.mask_head)
+
+
+def test_detector_labels_round_trip_through_the_thing_ids():
+    ids = torch.tensor(labels.THING_IDS)
+    assert to_detector_labels(ids).tolist() == [1, 2, 3]
+    assert torch.equal(to_dataset_ids(to_detector_labels(ids)), ids)

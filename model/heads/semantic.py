@@ -95,5 +95,6 @@ class SemanticHead(nn.Module):
         l8 = self.lsfe8(p8) + self.mc16(d16, s8)
         l4 = self.lsfe4(p4) + _up(l8, s4)
         fused = torch.cat([_up(d32, s4), _up(d16, s4), _up(l8, s4), l4], dim=1)
-        logits = self.classifier(fused)
+        # NCHW for the few-channel logits: the fusion reads them class by class (channels_last would stride).
+        logits = self.classifier(fused).contiguous()
         return _up(logits, (4 * s4[0], 4 * s4[1]))

@@ -1,0 +1,128 @@
+"""The meta-architecture: output contract in eval mode, losses in train mode, a tiny overfit, the size budget."""
+
+import numpy as np
+import pytest
+import torch
+
+from model import EfficientPPS
+from model.synthetic import synthetic_scene
+from model.targets import targets_from_label_map
+from monitorgen import labels
+
+TINY = dict(
+    fpn_channels=16,
+    head_channels=16,
+    input_size=None,
+    mask_head_channels=16,
+    box_representation_size=64,
+    anchor_sizes=((16,), (32,), (64,), (128,)),
+    rpn_batch_size_per_image=64,
+    box_batch_size_per_image=32,
+)
+
+
+def _tiny(**kw):
+    torch.manual_seed(0)
+    return EfficientPPS(**{"pretrained": False, **TINY, **kw})
+
+
+def _batch(seed=0, sizes=((64, 96), (80, 64))):
+    rng = np.random.default_rng(seed)
+    scenes = [synthetic_scene(rng, h, w) for h, w in sizes]
+    return [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes]
+
+
+def test_default_network_fits_the_parameter_budget():
+    net = EfficientPPS(pretrained=False)
+    assert sum(p.numel() for p in net.parameters()) <= 8_000_000
+
+
+@pytest.mark.parametrize("fusion", ["M_B", "M_C", "M_T", "M_P"])
+def test_eval_output_contract_on_mixed_sizes(fusion):
+    net = _tiny(instance_score_thresh=0.0, box_score_thresh=0.0).eval()
+    images, _ = _batch()
+    with torch.no_grad():
+        outputs = net(images, fusion=fusion)
+    assert len(outputs) == 2
+    for image, out in zip(images, outputs):
+        h, w = image.shape[1:]
+        for key in ("semantic", "instance", "part"):
+            assert out[key].shape == (h, w) and out[key].dtype == torch.int64
+        assert 0 <= int(out["semantic"].min()) and int(out["semantic"].max()) < len(labels.SEMANTIC_CLASSES)
+        assert 0 <= int(out["part"].min()) and int(out["part"].max()) < len(labels.PART_CLASSES)
+        k = len(out["instance_index"])
+        assert torch.unique(out["instance"][out["instance"] > 0]).tolist() == list(range(1, k + 1))
+        n = len(out["scores"])
+        assert out["boxes"].shape == (n, 4) and out["labels"].shape == (n,) and out["masks"].shape == (n, 1, h, w)
+        assert set(out["labels"].tolist()) <= set(labels.THING_IDS)
+        assert n == 0 or (float(out["boxes"][:, 2].max()) <= w and float(out["boxes"][:, 3].max()) <= h)
+        for iid, det in enumerate(out["instance_index"].tolist(), start=1):  # each instance has its detection's class
+            assert torch.all(out["semantic"][out["instance"] == iid] == out["labels"][det])
+        assert torch.all(out["instance"][out["semantic"] == labels.TABLE] == 0)
+    if fusion != "M_C":  # (M_C may void a random network's instances through part conflicts)
+        assert any(len(o["instance_index"]) > 0 for o in outputs)  # the instance path was exercised
+
+
+def test_inputs_are_scaled_inside_and_outputs_come_back_at_input_size():
+    net = _tiny(input_size=64, instance_score_thresh=0.0, box_score_thresh=0.0).eval()
+    image = torch.rand(3, 96, 128)
+    with torch.no_grad():
+        batch, _, sizes = net.preprocess([image])
+        (out,) = net([image])
+    assert tuple(batch.tensors.shape[-2:]) == (64, 64) and batch.image_sizes == [(48, 64)] and sizes == [(96, 128)]
+    assert out["semantic"].shape == (96, 128) and out["masks"].shape[-2:] == (96, 128)
+    assert len(out["boxes"]) == 0 or float(out["boxes"][:, 2].max()) > 64  # boxes in input pixels
+
+
+def test_train_mode_returns_finite_named_losses_and_every_part_gets_gradients():
+    net = _tiny().train()
+    images, targets = _batch()
+    losses = net(images, targets)
+    assert set(losses) == {
+        "loss_semantic", "loss_part", "loss_objectness", "loss_rpn_box_reg", "loss_classifier", "loss_box_reg", "loss_mask"
+    }
+    assert all(v.ndim == 0 and torch.isfinite(v) for v in losses.values())
+    sum(losses.values()).backward()
+    for name in ("backbone", "fpn", "semantic_head", "part_head", "instance_head"):
+        grads = [p.grad for p in getattr(net, name).parameters() if p.requires_grad]
+        assert grads and any(g is not None and float(g.abs().sum()) > 0 for g in grads), name
+
+
+def test_loss_weights_scale_the_named_losses():
+    images, targets = _batch()
+    base = _tiny().train()(images, targets)
+    weighted = _tiny(loss_weights=(("loss_part", 0.0), ("loss_semantic", 2.0))).train()(images, targets)
+    assert float(weighted["loss_part"].detach()) == 0.0
+    assert torch.allclose(weighted["loss_semantic"], 2 * base["loss_semantic"])
+
+
+def test_tiny_overfit_on_two_synthetic_images():
+    torch.manual_seed(0)
+    net = EfficientPPS(pretrained=True, **TINY).train()  # the packaged Lite0 ImageNet weights
+    images, targets = _batch(seed=3, sizes=((96, 96), (96, 96)))
+    optimiser = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=3e-3)
+    history = []
+    for _ in range(40):
+        losses = net(images, targets)
+        total = sum(losses.values())
+        optimiser.zero_grad()
+        total.backward()
+        optimiser.step()
+        history.append({k: float(v.detach()) for k, v in losses.items()})
+    first, last = history[0], history[-1]
+    assert sum(last.values()) < 0.4 * sum(first.values())
+    for name in ("loss_semantic", "loss_part", "loss_classifier", "loss_mask"):
+        assert last[name] < 0.6 * first[name], name
+
+
+def test_bad_calls_are_clear_errors():
+    net = _tiny().train()
+    with pytest.raises(ValueError, match="targets are required"):
+        net([torch.rand(3, 32, 32)])
+    net.eval()
+    with pytest.raises(ValueError, match="float tensor"):
+        net([torch.zeros(32, 32, 3, dtype=torch.uint8)])
+    with pytest.raises(ValueError, match="unknown fusion"):
+        net([torch.rand(3, 32, 32)], fusion="M_Q")
+    with pytest.raises(ValueError, match="backbone"):
+        EfficientPPS(backbone="resnet50", pretrained=False)
