@@ -280,20 +280,26 @@ def _check_rgb(image: np.ndarray, what: str) -> None:
 
 @functools.lru_cache(maxsize=4)
 def _screen_fields(h: int, w: int, s: CameraSettings) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pixel gain and offset of the screen, ``x -> gain * x + offset``, for one pose's settings (cached:
-    a pose applies the same settings to its blue, black and every textured screen)."""
-    u = (np.arange(w, dtype=_F32) + _F32(0.5)) / _F32(w)
-    v = (np.arange(h, dtype=_F32) + _F32(0.5)) / _F32(h)
-    u, v = u[None, :], v[:, None]
+    """Per-pixel gain and offset of the screen, ``x -> gain * x + offset``, for one pose's settings.
+
+    Cached, since a pose applies the same settings to its blue, black and every textured screen. Both
+    fields are smooth (a linear ramp; a Gaussian at least 5 % of the screen wide), so they are evaluated on
+    a grid 4 times coarser and resized up bilinearly.
+    """
+    hs, ws = max(2, -(-h // 4)), max(2, -(-w // 4))
+    u = ((np.arange(ws, dtype=_F32) + _F32(0.5)) / _F32(ws))[None, :]
+    v = ((np.arange(hs, dtype=_F32) + _F32(0.5)) / _F32(hs))[:, None]
     c, sn = math.cos(s.gradient_angle), math.sin(s.gradient_angle)
     d = np.clip(((u - _F32(0.5)) * _F32(c) + (v - _F32(0.5)) * _F32(sn)) * _F32(math.sqrt(2.0)), -1.0, 1.0)
     g = _F32(1.0) - _F32(s.gradient_strength) * (_F32(0.5) + _F32(0.5) * d)
     # glare radius in screen widths; v scaled by the aspect so the spot is round on a non-square screen
     du, dv = u - _F32(s.glare_u), (v - _F32(s.glare_v)) * _F32(h / w)
     blob = np.exp((du * du + dv * dv) * _F32(-0.5 / s.glare_radius**2)) * _F32(s.glare_strength)
-    gain = np.broadcast_to(g * _F32(1.0 - s.black_level), (h, w))
-    offset = g * _F32(s.black_level) + blob
-    return cv2.merge([np.ascontiguousarray(gain)] * 3), cv2.merge([offset] * 3)
+    gain = np.ascontiguousarray(np.broadcast_to(g * _F32(1.0 - s.black_level), (hs, ws)))
+    offset = np.ascontiguousarray(g * _F32(s.black_level) + blob)
+    gain = cv2.resize(gain, (w, h), interpolation=cv2.INTER_LINEAR)
+    offset = cv2.resize(offset, (w, h), interpolation=cv2.INTER_LINEAR)
+    return cv2.merge([gain] * 3), cv2.merge([offset] * 3)
 
 
 def apply_screen_appearance(texture: np.ndarray, settings: CameraSettings) -> np.ndarray:

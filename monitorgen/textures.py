@@ -726,7 +726,7 @@ def _knitted(size, rng):
         across = px * -e1[1] + yy * e1[0]
         d = (across / _F32(0.2)) ** 2 + (along / _F32(0.62)) ** 2
         loop = np.maximum(loop, np.sqrt(np.clip(_F32(1) - d, 0, 1)))
-    fuzz = _noise(rng, size, n * 3, octaves=2, res=size)
+    fuzz = _noise(rng, size, n * 3, octaves=2, res=size // 2)
     yarn = _tint(_fill(size, pal[0]), fuzz, 0.35) * (_F32(0.2) + _F32(0.8) * loop)[..., None]
     return _mix(yarn, pal[1] * 0.2, _smoothstep(0.12, 0.0, loop) * _F32(0.5))
 
@@ -892,7 +892,7 @@ def _porous(size, rng):
 def _potholed(size, rng):
     pal = _by_lightness(_palette(rng, 3))
     grey = np.full(3, rng.uniform(0.3, 0.6), _F32) * 0.7 + pal[1] * 0.3
-    asphalt = _tint(_fill(size, grey), _noise(rng, size, 120, kind="value", res=size), 0.5)
+    asphalt = _tint(_fill(size, grey), _noise(rng, size, 120, kind="value", res=size // 2), 0.5)
     asphalt = _tint(asphalt, _noise(rng, size, 5, octaves=3), 0.3)
     n = _noise(rng, size, rng.uniform(1.5, 3.5), octaves=4, warp=0.05, warp_freq=6)
     th = _F32(rng.uniform(0.62, 0.75))
