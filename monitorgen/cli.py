@@ -132,5 +132,19 @@ def preview(dataset_dir, out, images, split):
     click.echo(str(write_preview(dataset_dir, out, images, split)))
 
 
+@main.command()
+@click.option("--checkpoint", required=True, type=click.Path(path_type=Path), help="EfficientPPS checkpoint (.pt).")
+@click.option("--fusion", default=None, help="M_B, M_C, M_T or M_P (default: the checkpoint's config, M_P).")
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="Folder for label PNGs and overlays.")
+@click.option("--no-overlays", is_flag=True, help="Write only the label PNGs.")
+@click.argument("images", nargs=-1, required=True, type=click.Path(path_type=Path))
+def predict(checkpoint, fusion, out, no_overlays, images):
+    """Run EfficientPPS on IMAGES: OUT/NAME.png (R semantic, G instance, B part) and OUT/NAME_overlay.png."""
+    from model.predict import PredictConfig, predict_images
+
+    config = PredictConfig(checkpoint, tuple(images), out, fusion, overlays=not no_overlays)
+    click.echo(f"{out}: {len(predict_images(config))} label maps")
+
+
 if __name__ == "__main__":
     main()

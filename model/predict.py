@@ -1,0 +1,101 @@
+"""Predictions to files: label PNGs (R semantic, G instance, B part) and overlay pictures, for ``monitorgen predict``.
+
+For each input image ``NAME.ext`` it writes, atomically, ``OUT/NAME.png`` (the label map, the project's label
+format via :class:`monitorgen.labels.LabelMap`) and ``OUT/NAME_overlay.png`` (a contact sheet: the image, then
+its semantic, instance and part overlays with the detections' boxes). All inputs are checked before anything
+is written. Uses the network through its checkpoint only; never imports capture, render or mask.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from monitorgen.errors import MonitorgenError
+from monitorgen.io import read_image, write_image
+from monitorgen.labels import SEMANTIC_CLASSES, LabelMap, overlay
+from monitorgen.sheet import contact_sheet
+
+from . import checkpoint
+from .config import FUSIONS
+from .targets import to_label_map
+
+
+@dataclass(frozen=True)
+class PredictConfig:
+    """``monitorgen predict``: checkpoint, input images, output folder, fusion variant (None: the checkpoint's)."""
+
+    checkpoint: Path
+    images: tuple[Path, ...]
+    out: Path
+    fusion: str | None = None
+    overlays: bool = True
+
+
+def image_tensor(image: np.ndarray) -> torch.Tensor:
+    """RGB uint8 (H, W, 3) -> float [3, H, W] in [0, 1], the network's input."""
+    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
+
+
+def overlay_sheet(image: np.ndarray, label_map: LabelMap, output: dict[str, torch.Tensor] | None = None) -> np.ndarray:
+    """Image, semantic, instance and part overlays side by side; kept instances' boxes drawn on the instance tile."""
+    instance_tile = overlay(image, label_map, "instance")
+    if output is not None:
+        for k, det in enumerate(output["instance_index"].tolist(), start=1):
+            x0, y0, x1, y1 = (int(round(v)) for v in output["boxes"][det].tolist())
+            cv2.rectangle(instance_tile, (x0, y0), (x1, y1), (255, 255, 255), 1)
+            name = SEMANTIC_CLASSES[int(output["labels"][det])]
+            cv2.putText(instance_tile, f"{k} {name} {float(output['scores'][det]):.2f}", (x0 + 2, max(10, y0 + 10)),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA)
+    tiles = [
+        ("image", image),
+        ("semantic", overlay(image, label_map, "semantic")),
+        ("instance", instance_tile),
+        ("part", overlay(image, label_map, "part")),
+    ]
+    return contact_sheet(tiles, columns=4, tile=max(160, min(480, max(image.shape[:2]))))
+
+
+def _check(config: PredictConfig) -> None:
+    if config.fusion is not None and config.fusion not in FUSIONS:
+        raise MonitorgenError(f"unknown fusion {config.fusion!r}; choose one of {', '.join(FUSIONS)}")
+    if not config.images:
+        raise MonitorgenError("no input images given")
+    if not Path(config.checkpoint).is_file():
+        raise MonitorgenError(f"{config.checkpoint}: checkpoint not found")
+    stems: dict[str, Path] = {}
+    for path in config.images:
+        if path.stem in stems:
+            raise MonitorgenError(f"{path} and {stems[path.stem]} would write the same output name {path.stem}.png")
+        stems[path.stem] = path
+        read_image(path)  # raises a one-line MonitorgenError for a missing or unreadable image
+    if config.out.exists() and not config.out.is_dir():
+        raise MonitorgenError(f"{config.out}: exists and is not a folder")
+
+
+def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
+    """Run the checkpoint's network on every image and write the label PNGs (and overlays); returns the label paths."""
+    _check(config)
+    net = checkpoint.load(config.checkpoint)
+    written = []
+    iterator = config.images
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(config.images, desc="predict", unit="image", file=sys.stderr)
+    for path in iterator:
+        image = read_image(path)
+        with torch.inference_mode():
+            (output,) = net([image_tensor(image)], fusion=config.fusion)
+        label_map = to_label_map(output)
+        target = config.out / f"{path.stem}.png"
+        label_map.write(target)
+        if config.overlays:
+            write_image(config.out / f"{path.stem}_overlay.png", overlay_sheet(image, label_map, output))
+        written.append(target)
+    return written
