@@ -362,3 +362,37 @@ def apply_camera(image: np.ndarray, settings: CameraSettings, rng: np.random.Gen
             raise RuntimeError("JPEG encoding failed")
         out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     return out
+
+
+def _main(argv: list[str] | None = None) -> int:
+    """``python -m monitorgen.realism --out realism.jpg``: blue, black and textured screens of a few poses,
+    through the screen appearance and the camera (a picture of what this module does)."""
+    import argparse
+    from pathlib import Path
+
+    from .io import write_image
+    from .sheet import contact_sheet
+    from .textures import generate_texture
+
+    parser = argparse.ArgumentParser(description=_main.__doc__)
+    parser.add_argument("--out", type=Path, default=Path("realism_examples.jpg"))
+    parser.add_argument("--poses", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    tiles = []
+    for pose in range(args.poses):
+        rng = np.random.default_rng([args.seed, pose])
+        settings = sample_camera_settings(RealismConfig(), rng)
+        blue = np.zeros((180, 320, 3), np.uint8)
+        blue[..., 2] = 255
+        texture = generate_texture(("chequered", "marbled", "woven")[pose % 3], 320, rng)[70:250]
+        for name, screen in (("blue", blue), ("black", np.zeros_like(blue)), ("textured", texture)):
+            frame = apply_camera(apply_screen_appearance(screen, settings), settings, rng)
+            tiles.append((f"pose {pose} {name} jpeg={settings.jpeg_quality}", frame))
+    write_image(args.out, contact_sheet(tiles, columns=3, tile=320), jpeg_quality=85)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

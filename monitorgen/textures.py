@@ -1218,7 +1218,8 @@ def _main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     tiles = [(name, generate_texture(name, args.size, rng)) for name in DTD_CATEGORIES for _ in range(args.per_family)]
-    write_image(args.out, contact_sheet(tiles, columns=8 * args.per_family if args.per_family < 2 else 8, tile=200))
+    sheet = contact_sheet(tiles, columns=8, tile=200)
+    write_image(args.out, sheet, jpeg_quality=85)  # (used when --out ends in .jpg)
     print(f"wrote {args.out} ({len(tiles)} textures)")
     return 0
 
