@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+import monitorgen  # noqa: F401  (sets MUJOCO_GL=egl before any test module imports mujoco)
+
 TINY = dict(poses=2, textures=2, size=128, seed=0)
 
 

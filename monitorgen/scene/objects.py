@@ -108,14 +108,15 @@ def transfusion_bag() -> ObjectAsset:
 def bottle() -> ObjectAsset:
     """A 250 ml NaCl bottle lying on its side, 0.15 m long, cap towards +x."""
     r = 0.024
+    zc = r + 0.0007  # the label band (radius r + 0.6 mm) rests on the screen
     geoms = [
-        GeomPart("body", "cylinder", (r, 0.05), (-0.015, 0.0, r), BOTTLE_PLASTIC, quat=ALONG_X),
-        GeomPart("fluid", "cylinder", (r - 0.003, 0.047), (-0.015, 0.0, r), CLEAR_FLUID, quat=ALONG_X),
-        GeomPart("label", "cylinder", (r + 0.0006, 0.028), (-0.02, 0.0, r), BOTTLE_LABEL, quat=ALONG_X),
-        GeomPart("shoulder", "ellipsoid", (0.016, r * 0.98, r * 0.98), (0.035, 0.0, r), BOTTLE_PLASTIC),
-        GeomPart("neck", "cylinder", (0.0105, 0.012), (0.058, 0.0, r), BOTTLE_PLASTIC, quat=ALONG_X),
-        GeomPart("cap", "cylinder", (0.0135, 0.0085), (0.078, 0.0, r), BOTTLE_CAP, quat=ALONG_X),
-        GeomPart("base_ring", "cylinder", (r - 0.002, 0.003), (-0.067, 0.0, r), BOTTLE_PLASTIC, quat=ALONG_X),
+        GeomPart("body", "cylinder", (r, 0.05), (-0.015, 0.0, zc), BOTTLE_PLASTIC, quat=ALONG_X),
+        GeomPart("fluid", "cylinder", (r - 0.003, 0.047), (-0.015, 0.0, zc), CLEAR_FLUID, quat=ALONG_X),
+        GeomPart("label", "cylinder", (r + 0.0006, 0.028), (-0.02, 0.0, zc), BOTTLE_LABEL, quat=ALONG_X),
+        GeomPart("shoulder", "ellipsoid", (0.016, r * 0.98, r * 0.98), (0.035, 0.0, zc), BOTTLE_PLASTIC),
+        GeomPart("neck", "cylinder", (0.0105, 0.012), (0.058, 0.0, zc), BOTTLE_PLASTIC, quat=ALONG_X),
+        GeomPart("cap", "cylinder", (0.0135, 0.0085), (0.078, 0.0, zc), BOTTLE_CAP, quat=ALONG_X),
+        GeomPart("base_ring", "cylinder", (r - 0.002, 0.003), (-0.067, 0.0, zc), BOTTLE_PLASTIC, quat=ALONG_X),
     ]
     return ObjectAsset("bottle", "bottle", tuple(geoms))
 

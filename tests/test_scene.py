@@ -1,0 +1,137 @@
+"""monitorgen.scene: the description, the objects, placement, and the compiled model."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from monitorgen import labels as L
+from monitorgen.scene import SceneDescription, default_pool
+from monitorgen.scene.builder import ARM_GROUP, FILM_GROUP, OBJECT_GROUP, build_scene
+from monitorgen.scene.objects import bottle, transfusion_bag
+from monitorgen.scene.placement import footprint, place_objects, rectangles_overlap
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(SceneDescription(pool=default_pool()))
+
+
+def test_every_geom_of_the_pool_is_labelled_with_its_class_slot_and_part(scene):
+    lab = scene.labels
+    for slot, asset in enumerate(scene.pool):
+        for g in asset.geoms:
+            gid = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, f"obj{slot}/{g.name}") + 1
+            assert lab.semantic[gid] == asset.class_id
+            assert lab.slot[gid] == slot
+            assert lab.part[gid] == g.part
+            assert lab.film[gid] == g.film
+            assert scene.model.geom_group[gid - 1] == (FILM_GROUP if g.film else OBJECT_GROUP)
+    assert lab.semantic[scene.screen.geom_id + 1] == L.TABLE
+    assert lab.semantic[0] == L.VOID  # "no geom"
+    arm = np.flatnonzero(lab.arm) - 1
+    assert len(arm) >= 8 and np.all(scene.model.geom_group[arm] == ARM_GROUP)
+    assert not np.any(lab.arm & (lab.slot >= 0))
+
+
+def test_transfusion_bag_has_all_three_parts_and_films_and_the_others_none():
+    bag = transfusion_bag()
+    assert {g.part for g in bag.geoms} == {L.SEAL, L.CENTER, L.OTHER}
+    assert any(g.film for g in bag.geoms) and all(g.look.transparent for g in bag.geoms if g.film)
+    seal_x = [g.pos[0] for g in bag.geoms if g.part == L.SEAL]
+    lug_x = [g.pos[0] for g in bag.geoms if g.name.startswith("lug")]
+    assert min(seal_x) > 0 > max(lug_x)  # seal at one end, hanging lug at the other
+    for asset in default_pool():
+        if asset.class_name != "transfusion_bag":
+            assert {g.part for g in asset.geoms} == {L.NO_PART}
+        assert any(g.look.transparent for g in asset.geoms)
+        lo, hi = asset.bounds()
+        assert lo[2] >= -1e-9  # nothing below the screen
+    assert bottle().class_name == "bottle"
+
+
+def _dh(theta, d, a, alpha):
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]])
+
+
+def test_arm_forward_kinematics_equals_the_ur5e_dh_table(scene):
+    """The MJCF chain must be the published UR5e DH chain: compare flange poses for random joint angles."""
+    d = (0.1625, 0, 0, 0.1333, 0.0997, 0.0996)
+    a = (0, -0.425, -0.3922, 0, 0, 0)
+    alpha = (np.pi / 2, 0, 0, np.pi / 2, -np.pi / 2, 0)
+    data = scene.make_data()
+    flange = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, "arm/flange")
+    base = np.eye(4)
+    base[:3, 3] = scene.description.arm_base
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = rng.uniform(-2.5, 0.0, size=6)
+        scene.pose_scene(data, q, [])
+        expected = base
+        for i in range(6):
+            expected = expected @ _dh(q[i], d[i], a[i], alpha[i])
+        np.testing.assert_allclose(data.xpos[flange], expected[:3, 3], atol=1e-6)
+        np.testing.assert_allclose(data.xmat[flange].reshape(3, 3), expected[:3, :3], atol=1e-6)
+
+
+def test_joint_limits_are_set(scene):
+    assert np.all(scene.model.jnt_limited[:6])
+    assert np.all(scene.model.jnt_range[:6, 0] < scene.model.jnt_range[:6, 1])
+
+
+def test_pose_scene_moves_placed_objects_and_parks_the_rest(scene):
+    data = scene.make_data()
+    rng = np.random.default_rng(0)
+    placements = place_objects(scene.pool, (3, 3), scene.screen.centre, (0.12, 0.1), False, 0.005, rng)
+    scene.pose_scene(data, np.zeros(6), placements)
+    placed = {p.slot for p in placements}
+    for slot in range(len(scene.pool)):
+        body = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, f"obj{slot}")
+        if slot in placed:
+            assert data.xpos[body][2] == pytest.approx(scene.screen.centre[2])
+        else:
+            assert data.xpos[body][2] < -0.1  # under the table
+
+
+def test_rectangles_overlap_separating_axis():
+    a = footprint(np.zeros(2), 0.0, np.array([1.0, 0.5]))
+    assert rectangles_overlap(a, footprint(np.array([1.9, 0.0]), 0.0, np.array([1.0, 0.5])))
+    assert not rectangles_overlap(a, footprint(np.array([2.1, 0.0]), 0.0, np.array([1.0, 0.5])))
+    # Rotated 45 deg, a square of half-side 0.5 reaches 0.707 along y: 1.25 - 0.707 > 0.5, 1.15 - 0.707 < 0.5.
+    b = footprint(np.array([0.0, 1.25]), np.pi / 4, np.array([0.5, 0.5]))
+    assert not rectangles_overlap(a, b)
+    assert rectangles_overlap(a, footprint(np.array([0.0, 1.15]), np.pi / 4, np.array([0.5, 0.5])))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_non_overlapping_placement_keeps_footprints_apart(seed):
+    pool = default_pool()
+    rng = np.random.default_rng(seed)
+    centre = np.array([0.0, 0.0, 0.04])
+    placements = place_objects(pool, (4, 4), centre, (0.13, 0.11), False, 0.006, rng)
+    assert [p.instance for p in placements] == list(range(1, len(placements) + 1))
+    assert len({p.slot for p in placements}) == len(placements)
+    rects = [footprint(np.array(p.position[:2]), p.yaw, pool[p.slot].half_extent()[:2]) for p in placements]
+    for i in range(len(rects)):
+        assert placements[i].position[2] == pytest.approx(0.04)
+        for j in range(i):
+            assert not rectangles_overlap(rects[i], rects[j])
+
+
+def test_overlapping_placement_stacks_objects():
+    pool = default_pool()
+    rng = np.random.default_rng(1)
+    # A tiny area forces every object onto the others.
+    placements = place_objects(pool, (3, 3), np.array([0.0, 0.0, 0.04]), (0.005, 0.005), True, 0.0, rng)
+    assert len(placements) == 3
+    z = sorted(p.position[2] for p in placements)
+    assert z[0] == pytest.approx(0.04) and z[1] > z[0] and z[2] > z[1]
+
+
+def test_texture_size_and_offscreen_buffer_follow_the_description():
+    scene = build_scene(SceneDescription(pool=default_pool()[:1], texture_size=(90, 160), image_size=1000))
+    assert scene.screen.texture_shape == (90, 160, 3)
+    assert scene.model.vis.global_.offwidth >= 1000 and scene.model.vis.global_.offheight >= 1000
+    assert scene.screen.half_size == pytest.approx([0.354, 0.199])
