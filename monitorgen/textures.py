@@ -229,7 +229,7 @@ PALETTE_SCHEMES = ("blue", "dark", "blue_dark", "analogous", "complementary", "e
 _SCHEME_WEIGHTS = np.array([0.15, 0.12, 0.08, 0.2, 0.15, 0.14, 0.07, 0.09])
 
 
-def _palette(rng: np.random.Generator, n: int, min_contrast: float = 0.15) -> np.ndarray:
+def _palette(rng: np.random.Generator, n: int, min_contrast: float = 0.2) -> np.ndarray:
     """``n`` random colours (n x 3 float32 RGB in [0, 1]) from a randomly chosen colour scheme, with a
     lightness spread of at least ``min_contrast`` (fine patterns ask for more, or they vanish).
 
@@ -429,8 +429,9 @@ def _bubbly(size, rng):
 def _bumpy(size, rng):
     pal = _by_lightness(_palette(rng, 3))
     if rng.uniform() < 0.5:
-        h = _F32(1) - _noise(rng, size, rng.uniform(6, 18), kind="cellular", cell="distance", res=size // 2)
-        h = h * h
+        d = _noise(rng, size, rng.uniform(6, 18), kind="cellular", cell="distance", res=size // 2)
+        h = np.sqrt(np.clip(_F32(1) - d * d, 0, 1))  # rounded domes over the Voronoi cells
+        h = cv2.GaussianBlur(h, (0, 0), 1.5 * size / 512)
     else:
         h = _noise(rng, size, rng.uniform(6, 16), octaves=3)
     return _ramp(h, pal) * _shade(h, rng.uniform(0.4, 0.7), rng.uniform(0, 2 * np.pi))[..., None]
@@ -849,11 +850,11 @@ def _perforated(size, rng):
 def _pitted(size, rng):
     pal = _by_lightness(_palette(rng, 2))
     s = _seed(rng)
-    freq = rng.uniform(15, 35)
+    freq = rng.uniform(8, 22)
     d = _noise(np.random.default_rng(s), size, freq, kind="cellular", cell="distance", normalise=False, res=size // 2)
     cv = _noise(np.random.default_rng(s), size, freq, kind="cellular", cell="value", normalise=False, res=size // 2)
     d = d + _F32(1) + _F32(0.12) * _noise(rng, size, freq * 2.5)
-    radius = np.clip(cv * _F32(0.5) + _F32(0.1), 0, 1) * _F32(0.45)
+    radius = np.clip(cv * _F32(0.5) + _F32(0.1), 0, 1) * _F32(0.6)  # pits of varied size, some cells none
     depth = np.clip(_F32(1) - d / (radius + _F32(1e-3)), 0, 1) * (radius > 0.02)
     h = -depth * depth
     surface = _tint(_fill(size, pal[1]), _noise(rng, size, 8, octaves=4), 0.3)
