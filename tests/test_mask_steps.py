@@ -187,22 +187,46 @@ def test_own_colour_unpremultiplies():
 # --- step 8 ---------------------------------------------------------------------------------------------
 
 
-def test_part_regions_by_opacity_then_colour_then_fallback():
-    h, w = 40, 80
+def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_the_rest():
+    h, w = 40, 90
     obj = np.zeros((h, w), bool)
-    obj[10:30, 5:75] = True
+    obj[10:30, 10:70] = True  # the welded rim
+    obj[14:26, 70:78] = True  # a port film at the right end
+    obj[17:23, 78:88] = True  # the cap sticks out of it
     hsv = np.zeros((h, w, 3), np.uint8)
     hsv[..., :] = (0, 10, 200)  # milky white everywhere
-    hsv[10:30, 30:50] = (18, 150, 160)  # a light-brown central chamber
-    alpha = np.full((h, w), 0.3, np.float32)
-    alpha[14:26, 5:12] = 0.9  # an opaque seal at the left end
+    hsv[13:27, 35:55] = (18, 150, 160)  # a light-brown central chamber
+    alpha = np.full((h, w), 0.5, np.float32)
+    alpha[14:26, 70:78] = 0.77
+    alpha[12:28, 36:54] = 0.9  # the central chamber's fluid
+    alpha[12:28, 34:36] = alpha[12:28, 54:56] = 0.7  # its foil margin, more opaque than the rim
+    alpha[13:27, 14:30] = 0.985  # an opaque milky chamber, inside the rim
+    seal = np.zeros((h, w), bool)
+    seal[17:23, 72:88] = True  # nozzle under the port film, and the cap
+    alpha[seal] = 0.995
+    hsv[17:23, 80:88] = (115, 180, 200)  # the cap is saturated blue (the key that tells it from a chamber)
     ranges = MaskConfig().parts["transfusion_bag"]
     ids = {"transfusion_bag_seal": 1, "transfusion_bag_center": 2, "transfusion_bag_other": 3}
     part = steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5)
-    assert (part[14:26, 5:12] == 1).all()
-    assert (part[10:30, 30:50] == 2).all()
-    assert (part[10:14, 5:30] == 3).all() and (part[10:30, 50:75] == 3).all()
-    assert (part[~obj] == 0).all()
+    assert (part[seal] == 1).all()
+    # Growth to the half-opacity line stops at the film; only where the film's own end meets the screen
+    # next to the nozzle (two corner pixels) can a film pixel pass it.
+    assert ((part == 1) & ~seal).sum() <= 2
+    assert (part[13:27, 34:56] == 2).all() and (part == 2).sum() == 14 * 22  # grown over the foil margin
+    assert (part[13:27, 14:30] == 3).all()  # opaque, but not the seal
+    assert (part[~obj] == 0).all() and (part[obj] > 0).all()
+    # Without its blue cap (out of frame) an opaque region is no seal.
+    hsv[17:23, 80:88] = (0, 10, 200)
+    assert not (steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5) == 1).any()
+
+
+def test_grow_to_half_opacity_stops_at_the_half_level():
+    region = np.zeros((7, 7), bool)
+    region[:, 4:] = True
+    for edge, joins in ((0.55, True), (0.45, False)):
+        alpha = np.array([[0.0, 0.0, 0.0, edge, 1.0, 1.0, 1.0]], np.float32).repeat(7, 0)
+        got = steps.grow_to_half_opacity(region, alpha, np.ones_like(region), 3)
+        assert got[3].tolist() == [False, False, False, joins, True, True, True]
 
 
 def test_part_regions_drops_small_matches_to_the_fallback():

@@ -20,8 +20,15 @@ class PartRange:
     """One part's appearance inside its object, tested on the object's own (background-free) colour.
 
     A pixel matches when its hue lies in ``hue`` (wrapping past 180 when lo > hi), its saturation and value
-    in ``saturation`` / ``value``, and its opacity in ``alpha``. Unmatched object pixels get the class's
-    ``fallback`` part. ``most_opaque`` marks the part found by opacity first (the seal), before colour.
+    in ``saturation`` / ``value``, and its opacity in ``alpha``. The matches are closed and only the largest
+    region is kept (``single``). ``most_opaque`` picks instead, among the regions in the ``alpha`` range that
+    reach the object's outline (a cap sticks out of the bag; a chamber sits inside its welded rim), the
+    one of highest mean opacity, and only among regions holding at least ``key_min_pixels`` pixels of the
+    ``key_hue``/``key_saturation`` colour when a key is given (the seal's blue cap: the milky chamber is
+    as opaque and can come as close to the rim's edge). The kept region then grows by up to ``grow_px`` pixels into neighbours of
+    opacity >= ``grow_alpha`` (a chamber's clear foil margin around its fluid), or, with ``grow_alpha``
+    None, to its half-opacity line (see :func:`monitorgen.mask.steps.grow_to_half_opacity`). The last range
+    of a class is the fallback: every object pixel no earlier range took.
     """
 
     part: str
@@ -30,16 +37,25 @@ class PartRange:
     value: tuple[int, int] = (0, 255)
     alpha: tuple[float, float] = (0.0, 1.0)
     most_opaque: bool = False
+    key_hue: tuple[int, int] | None = None
+    key_saturation: tuple[int, int] = (0, 255)
+    key_min_pixels: int = 0
+    single: bool = True
+    grow_alpha: float | None = None
+    grow_px: int = 0
 
 
 def _default_parts() -> dict[str, tuple[PartRange, ...]]:
-    # The transfusion bag's three chambers: the central chamber holds the light-brown fluid (a warm hue,
-    # clearly saturated); the seal is the most opaque part of the bag (a solid cap), found by opacity;
-    # everything else (clear and milky chambers, film, lug) is "other".
+    # The transfusion bag: the seal (nozzle and its blue cap) is the most opaque region that reaches the
+    # bag's outline and holds the cap's saturated blue (the milky chamber is as opaque); the central chamber holds
+    # the light-brown fluid (a warm, clearly saturated hue) and its foil margin is more opaque than the
+    # bare rim around it; everything else (clear and milky chambers, rim, lug) is "other".
     return {
         "transfusion_bag": (
-            PartRange("transfusion_bag_seal", alpha=(0.55, 1.0), most_opaque=True),
-            PartRange("transfusion_bag_center", hue=(5, 35), saturation=(60, 255), value=(40, 255)),
+            PartRange("transfusion_bag_seal", alpha=(0.95, 1.0), most_opaque=True, key_hue=(100, 130),
+                      key_saturation=(90, 255), key_min_pixels=12, grow_px=1),
+            PartRange("transfusion_bag_center", hue=(4, 30), saturation=(30, 255), value=(40, 255),
+                      grow_alpha=0.64, grow_px=4),
             PartRange("transfusion_bag_other"),
         ),
     }
@@ -64,25 +80,36 @@ class MaskConfig:
     kmeans_iterations: int = 12
     kmeans_epsilon: float = 0.25
     histogram_bits: int = 6
-    # Step 3: the screen in the blue frame (cluster colours inside this HSV range are background). The value
-    # floor is relative to the screen's own median brightness so exposure jitter does not move it.
+    # Step 3: the screen in the blue frame: quantised colours of blue hue whose saturation is at least this
+    # fraction of the screen's median saturation (exposure, white balance and the panel's own saturation
+    # move the absolute numbers) and whose pair difference is at least half the median one (a blue cap is
+    # blue but opaque).
     screen_hue: tuple[int, int] = (100, 140)
-    screen_min_saturation: int = 150
+    screen_saturation_fraction: float = 0.9
     screen_min_value_fraction: float = 0.45
-    # Step 6: the object in the black frame: value above the screen's black level by this many levels.
-    black_min_value: int = 10
+    # Step 6: the object's own light in the black frame, above the screen's light there (black level,
+    # glare) by this many levels, confirms a faint region.
+    black_min_value: int = 12
     # Opacity alpha = 1 - (blue_B - black_B) / screen_B; screen_B is the screen's own blue-minus-black level
-    # estimated from background pixels (normalised convolution, Gaussian sigma below) or 255 ("fixed").
+    # estimated from background pixels (normalised convolution, Gaussian sigma, grown over `iterations`
+    # rounds by pixels with opacity below `reject`), or 255 ("fixed", the ideal monitor).
     opacity_screen: str = "estimated"
-    opacity_screen_sigma: float = 24.0
-    # A pixel is object when its (smoothed) opacity passes this threshold, or the quantised blue frame
-    # says so and the black frame shows light there.
-    alpha_threshold: float = 0.06
+    opacity_screen_sigma: float = 16.0
+    opacity_iterations: int = 4
+    opacity_reject: float = 0.05
+    # A pixel is object when its (smoothed) opacity passes max(alpha_threshold, alpha_noise_factor x the
+    # screen's robust opacity noise), or shows own light in the black frame at half that opacity.
+    alpha_threshold: float = 0.08
+    alpha_noise_factor: float = 4.0
     alpha_smooth_sigma: float = 0.8
+    # Void (bezel, table): opaque regions (median opacity >= void_min_alpha) touching the image border
+    # outside every placed object's footprint; the screen is everything else.
+    void_min_alpha: float = 0.9
     # Steps 3/7: edges. Near an object's outline a pixel belongs to it when its opacity is at least this
     # fraction of the object's interior opacity nearby (anti-aliased and blurred edges: half coverage).
     edge_fraction: float = 0.5
     edge_band: int = 3
+    edge_ring_start: int = 1
     # Steps 4/7: regions smaller than this are noise, not objects (pixels at 480 x 480).
     min_object_area: int = 80
     # Instances: a contour takes the class of the placed object whose projected footprint it overlaps most;
@@ -121,6 +148,9 @@ class MaskConfig:
             footprint_margin=max(2, int(round(self.footprint_margin * s))),
             opacity_screen_sigma=max(4.0, self.opacity_screen_sigma * s),
             part_close_kernel=odd(self.part_close_kernel),
+            parts={c: tuple(replace(r, grow_px=int(round(r.grow_px * s)),
+                                    key_min_pixels=int(round(r.key_min_pixels * area))) for r in rs)
+                   for c, rs in self.parts.items()},
         )
 
     def as_dict(self) -> dict:

@@ -123,29 +123,36 @@ def _disc(radius: int) -> np.ndarray:
 
 
 def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator):
-    """Steps 1-3 on the blue frame: (closed blue, closed black, quantised blue, screen mask, alpha).
+    """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background).
 
-    The screen's HSV range has a value floor relative to the screen's median brightness, found from the
-    clusters inside the hue/saturation range (exposure jitter moves the absolute level).
+    ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
+    ``background`` is it grown into the glare by the level fit (see :func:`steps.screen_level`).
     """
     blue_c = steps.close_channels(blue, config.close_kernel)
     black_c = steps.close_channels(black, config.close_kernel)
     q = steps.quantise_colours(blue_c, config.clusters, rng, config.quantiser, config.kmeans_iterations,
                                config.kmeans_epsilon, config.histogram_bits)
-    hue_sat = steps.hsv_segment(q, config.screen_hue, (config.screen_min_saturation, 255), (0, 255))
-    if hue_sat.any():
-        v_screen = float(np.median(blue_c[..., 2][hue_sat]))
+    hue = steps.hsv_segment(q, config.screen_hue, (0, 255), (0, 255))
+    d = blue_c[..., 2].astype(np.float32) - black_c[..., 2].astype(np.float32)
+    if hue.any():
+        hsv_c = cv2.cvtColor(np.clip(np.rint(q.centres), 0, 255).astype(np.uint8)[None], cv2.COLOR_RGB2HSV)[0]
+        sat = np.median(hsv_c[:, 1][q.labels][hue])
+        val = np.median(hsv_c[:, 2][q.labels][hue])
+        screen = steps.hsv_segment(q, config.screen_hue, (int(config.screen_saturation_fraction * sat), 255),
+                                   (int(config.screen_min_value_fraction * val), 255))
+        if screen.any():
+            screen &= d >= 0.5 * float(np.median(d[screen]))
     else:
-        v_screen = 255.0
-    v_floor = int(config.screen_min_value_fraction * v_screen)
-    screen = steps.hsv_segment(q, config.screen_hue, (config.screen_min_saturation, 255), (v_floor, 255))
+        screen = hue
     if config.opacity_screen == "estimated":
-        level = steps.screen_level(blue_c, black_c, cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool),
-                                   config.opacity_screen_sigma)
+        background = cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool)
+        level = steps.screen_level(blue_c, black_c, background, config.opacity_screen_sigma,
+                                   iterations=config.opacity_iterations, reject=config.opacity_reject)
     else:
-        level = 255.0
+        background, level = screen, 255.0
     alpha = steps.opacity(blue, black, level)
-    return blue_c, black_c, q, screen, alpha
+    grown = cv2.GaussianBlur(steps.opacity(blue_c, black_c, level), (0, 0), 1.0) < config.opacity_reject
+    return blue_c, black_c, screen, alpha, grown | background
 
 
 def mask_pose(
@@ -163,35 +170,34 @@ def mask_pose(
     cfg = config.scaled(h, w)
 
     # Steps 1-3: screen and opacity from the blue frame and the pair.
-    blue_c, black_c, _, screen, alpha = screen_and_opacity(blue, black, cfg, rng)
+    blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng)
     alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
-    # The visible screen: the convex hull of its pixels (a flat rectangle seen through a pinhole is convex).
-    screen_region = _convex_region(screen)
-    # Black level of the screen in the black frame: its median value where the blue frame shows screen.
-    black_v = black_c.max(axis=2)
-    black_level = float(np.median(black_v[screen])) if screen.any() else 0.0
+    noise = _robust_sd(alpha_s[background]) if background.any() else 0.0
+    threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
+    feet = [footprint(o, camera, cfg.footprint_margin) for o in placed]
+    any_foot = np.logical_or.reduce(feet) if feet else np.zeros((h, w), bool)
+    void = _void_region(alpha_s, any_foot, cfg)
 
-    # Steps 3-4: object candidates, filled outer contours.
-    candidate = (alpha_s >= cfg.alpha_threshold) & screen_region
-    # Step 5-6: the blue frame's non-screen pixels, applied to the black frame: light there confirms
-    # objects whose colour is close to the screen's opacity-wise (faint films).
-    non_screen = ~screen & screen_region
-    masked_black = steps.apply_mask(black_c, non_screen)
-    lit = masked_black.max(axis=2).astype(np.int32) >= black_level + cfg.black_min_value
-    candidate |= lit & (alpha_s >= 0.5 * cfg.alpha_threshold)
+    # Steps 3-4: object candidates by opacity; steps 5-6: the black frame inside the non-screen pixels:
+    # the object's own light above the screen's (black level, glare) confirms a faint region.
+    candidate = (alpha_s >= threshold) & ~void
+    own_light = black_c.max(axis=2).astype(np.float32) - steps.background_light(black_c, background,
+                                                                                 cfg.opacity_screen_sigma)
+    masked = steps.apply_mask(own_light, ~screen & ~void)
+    lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
+    candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
     filled, _ = steps.outer_contours_filled(candidate, cfg.min_object_area)
 
     # Step 7: outlines refined to the half-opacity line; then see-through holes open again.
-    refined = _refine_edges(filled, alpha_s, cfg)
-    refined = _reopen_see_through_holes(refined, candidate, alpha_s, cfg)
+    refined = _refine_edges(filled, alpha_s, cfg) & ~void
+    refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg)
     comp, n = steps.object_masks(refined, cfg.min_object_area)
 
     # Instances and classes from the placed objects.
-    feet = [footprint(o, camera, cfg.footprint_margin) for o in placed]
     semantic = np.zeros((h, w), np.uint8)
     instance = np.zeros((h, w), np.uint8)
     part = np.zeros((h, w), np.uint8)
-    semantic[screen_region] = L.TABLE
+    semantic[~void] = L.TABLE
     owner: dict[int, np.ndarray] = {}
     dropped = 0
     for region in range(1, n + 1):
@@ -203,7 +209,8 @@ def mask_pose(
         k = int(np.argmax(overlaps))
         owner[k] = owner.get(k, np.zeros((h, w), bool)) | m
     instances = []
-    hsv_own = cv2.cvtColor(steps.own_colour(black, alpha, black_level), cv2.COLOR_RGB2HSV)
+    light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma)
+    hsv_own = cv2.cvtColor(steps.own_colour(black, alpha, light_level), cv2.COLOR_RGB2HSV)
     for k in sorted(owner, key=lambda i: placed[i].instance):
         m = owner[k]
         obj = placed[k]
@@ -211,13 +218,38 @@ def mask_pose(
         instance[m] = obj.instance
         ranges = cfg.parts.get(L.SEMANTIC_CLASSES[obj.class_id])
         if ranges:
-            part[m] = part_labels(hsv_own, alpha, m, ranges, cfg)[m]
+            part[m] = part_labels(hsv_own, alpha_s, m, ranges, cfg)[m]
         instances.append(Instance(obj.instance, obj.class_id, int(m.sum()), k))
 
     objects = semantic >= L.THING_IDS[0]
     near = cv2.dilate(objects.astype(np.uint8), _disc(1)).astype(bool)
     matte = np.where(near, alpha, 0.0).astype(np.float32)
     return PoseMasks(L.LabelMap(semantic, instance, part), matte, instances, dropped)
+
+
+def _robust_sd(values: np.ndarray) -> float:
+    """Standard deviation from the median absolute deviation (1.4826 MAD), robust to a few outliers."""
+    if values.size == 0:
+        return 0.0
+    sample = values[:: max(1, values.size // 20000)]
+    return float(1.4826 * np.median(np.abs(sample - np.median(sample))))
+
+
+def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np.ndarray:
+    """What is not screen: the monitor's bezel and the table show the same in both frames (opacity 1)
+    and lie outside every placed object's footprint, reaching the image border."""
+    cand = (alpha >= 0.5) & ~any_foot
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
+    out = np.zeros(alpha.shape, bool)
+    h, w = alpha.shape
+    for i in range(1, n):
+        x, y, bw, bh, area = stats[i]
+        if area < cfg.min_object_area or not (x == 0 or y == 0 or x + bw == w or y + bh == h):
+            continue
+        m = comp == i
+        if float(np.median(alpha[m])) >= cfg.void_min_alpha:
+            out |= m
+    return out
 
 
 def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges, cfg: MaskConfig) -> np.ndarray:
@@ -234,10 +266,11 @@ def _convex_region(mask: np.ndarray) -> np.ndarray:
     return out.astype(bool)
 
 
-def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: np.ndarray,
+def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: np.ndarray, noise: float,
                               cfg: MaskConfig) -> np.ndarray:
     """Filling the outer contour closes every hole; a hole where the screen shows with no opacity at all
-    (a hanging lug's hole) is real and opens again. Holes with opacity (a clear film) stay closed."""
+    (a hanging lug's hole) is real and opens again: its lower quartile of opacity is within the screen's
+    noise of zero. Holes with opacity (a clear film, however faint) stay closed."""
     holes = filled & ~candidate
     if not holes.any():
         return filled
@@ -247,28 +280,33 @@ def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: 
         if stats[i, cv2.CC_STAT_AREA] < cfg.min_part_area:
             continue
         m = comp == i
-        if float(np.median(alpha[m])) < 0.5 * cfg.alpha_threshold:
+        if float(np.percentile(alpha[m], 25)) < max(noise, 0.005):
             out[m] = False
     return out
 
 
 def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.ndarray:
-    """Move each outline to where the opacity crosses ``edge_fraction`` of the object's interior opacity.
+    """Move each outline to where the opacity crosses ``edge_fraction`` of the object's opacity just inside.
 
     An anti-aliased (or blurred) edge of an object of opacity ``a`` ramps from 0 to ``a``; a rasteriser
-    counts a pixel as covered when its centre is, i.e. at coverage 1/2, opacity ``a / 2``. The interior
-    opacity near each edge pixel is the grey-level opening of ``alpha`` inside the mask (the local plateau),
-    spread outwards over the edge band by a dilation.
+    counts a pixel as covered when its centre is, i.e. at coverage 1/2, opacity ``a / 2``. The level ``a``
+    near each edge pixel is the mean opacity of the object's pixels 2..band+1 px inside its outline, nearby
+    (normalised convolution with a Gaussian of ``band`` px), so a bright chamber further in does not
+    raise the threshold for a faint rim.
     """
     band = cfg.edge_band
     if band <= 0:
         return filled
     f8 = filled.astype(np.uint8)
-    inner = cv2.erode(f8, _disc(band)).astype(bool)
-    ring = cv2.dilate(f8, _disc(band)).astype(bool) & ~inner
-    a_in = np.where(inner, alpha, 0.0).astype(np.float32)
-    plateau = cv2.dilate(cv2.erode(a_in, _disc(1)), _disc(2 * band))
+    start = cfg.edge_ring_start
+    ring_in = (cv2.erode(f8, _disc(start)).astype(bool) & ~cv2.erode(f8, _disc(start + band)).astype(bool))
+    ring_in = ring_in.astype(np.float32)
+    num = cv2.GaussianBlur(alpha * ring_in, (0, 0), band)
+    den = cv2.GaussianBlur(ring_in, (0, 0), band)
+    plateau = np.where(den > 1e-3, num / np.maximum(den, 1e-6), 0.0)
+    outer = cv2.dilate(f8, _disc(band)).astype(bool)
+    edge = outer & ~cv2.erode(f8, _disc(2)).astype(bool)
     keep = alpha >= cfg.edge_fraction * plateau
-    out = inner | (ring & keep & (plateau > 0))
+    out = (filled & ~edge) | (edge & keep & (plateau > 0))
     out, _ = steps.outer_contours_filled(out, cfg.min_object_area)
-    return out & (filled | ring)
+    return out

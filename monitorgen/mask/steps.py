@@ -258,6 +258,69 @@ def fill_contours(shape: tuple[int, int], contours: list[np.ndarray]) -> np.ndar
 # --- step 8: parts --------------------------------------------------------------------------------------
 
 
+def largest_region(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected region of ``mask`` (empty stays empty)."""
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return np.zeros(mask.shape, bool)
+    return comp == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+
+
+def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: np.ndarray,
+                       min_area: int = 0, reach: int = 3, key: np.ndarray | None = None,
+                       key_min_pixels: int = 0) -> np.ndarray:
+    """Among the regions of ``candidates`` that reach the outline of ``object_mask``, the one of highest
+    mean opacity; none when no region reaches it (the seal is out of frame). The image border is no
+    outline: a chamber cut by the frame does not reach the object's outline there."""
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(candidates.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return np.zeros(candidates.shape, bool)
+    o8 = object_mask.astype(np.uint8)
+    # Eroding with the border replicated keeps pixels at the frame's edge inside, so only the object's
+    # own outline remains.
+    outline = o8 - cv2.erode(o8, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    # The object's outermost pixels are partly covered (anti-aliasing, blur), so an opaque part "reaches"
+    # the outline when it comes within ``reach`` pixels of it.
+    outline = cv2.dilate(outline, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)).astype(bool) & object_mask
+    ids = np.arange(1, n)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    mean = np.bincount(comp.ravel(), weights=alpha.ravel(), minlength=n)[1:] / np.maximum(area, 1)
+    touches = np.bincount(comp[outline], minlength=n)[1:] > 0
+    pool = (area >= min_area) & touches
+    if key is not None:
+        pool &= np.bincount(comp[key], minlength=n)[1:] >= max(1, key_min_pixels)
+    if not pool.any():
+        return np.zeros(candidates.shape, bool)
+    return comp == ids[pool][int(np.argmax(mean[pool]))]
+
+
+def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndarray, steps_px: int) -> np.ndarray:
+    """Grow ``region`` by up to ``steps_px`` one-pixel steps into ``allowed`` pixels that lie on its side of
+    the half-opacity line: ``alpha >= (a_in + a_out) / 2`` with ``a_in`` the region's mean opacity and
+    ``a_out`` the local minimum opacity (3 x 3) around the pixel, i.e. what lies beyond the edge (0 for the
+    screen, the film's level for a film). Anti-aliased edges of an opaque part over a faint film or the
+    screen so end where a rasteriser's pixel-centre rule puts them."""
+    if not region.any() or steps_px <= 0:
+        return region
+    a_in = float(alpha[region].mean())
+    a_out = cv2.erode(np.where(allowed, alpha, 0.0).astype(np.float32), np.ones((3, 3), np.uint8))
+    ok = (alpha >= 0.5 * (a_in + a_out)) & allowed
+    return geodesic_grow(region, ok, steps_px)
+
+
+def geodesic_grow(region: np.ndarray, allowed: np.ndarray, steps_px: int) -> np.ndarray:
+    """``region`` dilated by up to ``steps_px`` 3 x 3 steps, never leaving ``allowed`` (a geodesic dilation)."""
+    out = region.astype(np.uint8)
+    ok = (allowed | region).astype(np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(steps_px):
+        nxt = cv2.dilate(out, kernel) & ok
+        if np.array_equal(nxt, out):
+            break
+        out = nxt
+    return out.astype(bool)
+
+
 def part_regions(
     hsv: np.ndarray,
     alpha: np.ndarray,
@@ -270,9 +333,8 @@ def part_regions(
     """Step 8: the part id of each pixel of one object, by the class's colour/opacity ranges.
 
     ``hsv`` is the object's own colour (HSV, background removed), ``alpha`` its opacity, ``ranges`` the
-    class's :class:`~monitorgen.mask.config.PartRange` list in priority order: the first range a pixel
-    matches names its part. Each part's region is closed (``close_kernel``), restricted to the object, and
-    its components below ``min_area`` pixels are handed to the last (fallback) range's part.
+    class's :class:`~monitorgen.mask.config.PartRange` list in priority order (see there): each range's
+    region is taken from the pixels no earlier range took; the last range takes the rest.
     Returns an H x W uint8 part-id map (0 outside the object).
     """
     out = np.zeros(object_mask.shape, np.uint8)
@@ -287,9 +349,23 @@ def part_regions(
         hit &= (alpha >= r.alpha[0]) & (alpha <= r.alpha[1]) & free
         if kernel is not None:
             hit = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool) & free
-        if min_area > 0 and hit.any():
+        if r.most_opaque:
+            key = None
+            if r.key_hue is not None:
+                key = in_hsv_range(hsv, r.key_hue, r.key_saturation, (0, 255)) & object_mask
+            hit = most_opaque_region(hit, alpha, object_mask, min_area, key=key, key_min_pixels=r.key_min_pixels)
+        elif r.single:
+            hit = largest_region(hit)
+            if hit.sum() < min_area:
+                hit[:] = False
+        elif min_area > 0 and hit.any():
             comp, _ = object_masks(hit, min_area)
             hit = comp > 0
+        if hit.any() and r.grow_px > 0:
+            if r.grow_alpha is None:
+                hit = grow_to_half_opacity(hit, alpha, free, r.grow_px)
+            else:
+                hit = geodesic_grow(hit, free & (alpha >= r.grow_alpha), r.grow_px)
         out[hit] = pid
         free &= ~hit
     return out
@@ -298,29 +374,55 @@ def part_regions(
 # --- opacity --------------------------------------------------------------------------------------------
 
 
-def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 24.0,
-                 downsample: int = 4) -> np.ndarray:
+def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, downsample: int) -> np.ndarray:
+    """``blur(v * w) / blur(w)`` at 1/``downsample`` resolution, resized back (NaN-free: unweighted areas
+    take the weighted median)."""
+    h, w = values.shape
+    small = (max(1, w // downsample), max(1, h // downsample))
+    vs = cv2.resize(values * weights, small, interpolation=cv2.INTER_AREA)
+    ws = cv2.resize(weights, small, interpolation=cv2.INTER_AREA)
+    s = max(1.0, sigma / downsample)
+    num = cv2.GaussianBlur(vs, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+    den = cv2.GaussianBlur(ws, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+    fallback = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
+    out = np.where(den > 1e-4, num / np.maximum(den, 1e-6), fallback).astype(np.float32)
+    return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
+                 downsample: int = 4, iterations: int = 0, reject: float = 0.05) -> np.ndarray:
     """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
 
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
-    pixels fills the object regions from the screen around them and follows a smooth brightness gradient.
-    Computed at 1/``downsample`` resolution (the field is smooth), then resized back.
+    pixels fills the object regions from the screen around them and follows a smooth brightness gradient
+    or glare. Computed at 1/``downsample`` resolution (the field is smooth), then resized back.
+
+    ``iterations`` > 0 grows the background: pixels whose opacity against the current level is below
+    ``reject`` join it and the level is fitted again. A glare spot washes the blue frame's colour out of
+    the screen's HSV range, but its level falls smoothly, so it joins ring by ring; an object's edge is a
+    step in opacity and never does.
     """
     d = blue[..., 2].astype(np.float32) - black[..., 2].astype(np.float32)
     m = background.astype(np.float32)
-    h, w = d.shape
     if m.sum() < 16:  # no screen visible: the ideal monitor
-        return np.full((h, w), 255.0, np.float32)
-    small = (max(1, w // downsample), max(1, h // downsample))
-    ds = cv2.resize(d * m, small, interpolation=cv2.INTER_AREA)
-    ms = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
-    s = max(1.0, sigma / downsample)
-    num = cv2.GaussianBlur(ds, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-    den = cv2.GaussianBlur(ms, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-    fallback = float(np.median(d[background]))
-    level = np.where(den > 1e-3, num / np.maximum(den, 1e-6), fallback)
-    level = cv2.resize(level.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    return np.maximum(level, 1.0)
+        return np.full(d.shape, 255.0, np.float32)
+    level = np.maximum(_normalised_blur(d, m, sigma, downsample), 1.0)
+    for _ in range(iterations):
+        a = cv2.GaussianBlur(1.0 - d / level, (0, 0), 1.0)
+        grown = np.maximum(m, (a < reject).astype(np.float32))
+        if np.array_equal(grown, m):
+            break
+        m = grown
+        level = np.maximum(_normalised_blur(d, m, sigma, downsample), 1.0)
+    return level
+
+
+def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
+                     downsample: int = 4) -> np.ndarray:
+    """The black frame's own light (black level, glare) at every pixel (max over channels), filled in
+    under the objects from the ``background`` pixels around them (normalised convolution)."""
+    v = black.max(axis=2).astype(np.float32)
+    return _normalised_blur(v, background.astype(np.float32), sigma, downsample)
 
 
 def opacity(blue: np.ndarray, black: np.ndarray, level: np.ndarray | float = 255.0) -> np.ndarray:
