@@ -20,10 +20,11 @@ import math
 from ..labels import CENTER, NO_PART, OTHER, SEAL
 from .description import GeomPart, Look, ObjectAsset
 
-# Foil: nearly clear, very glossy (the specular highlights are what a camera sees of it).
-FOIL = Look((0.86, 0.91, 0.96, 0.13), specular=0.9, shininess=0.95)
-RIM = Look((0.86, 0.9, 0.95, 0.22), specular=0.8, shininess=0.9)
-CLEAR_FLUID = Look((0.8, 0.9, 0.98, 0.08), specular=0.6, shininess=0.8)
+# Foil: nearly clear, very glossy (the specular highlights are what a camera sees of it); its diffuse colour
+# is kept dim so that a clear bag over the black screen stays dark but for highlights and edges, as real PVC does.
+FOIL = Look((0.72, 0.77, 0.82, 0.12), specular=0.9, shininess=0.95)
+RIM = Look((0.76, 0.8, 0.85, 0.22), specular=0.8, shininess=0.9)
+CLEAR_FLUID = Look((0.62, 0.72, 0.82, 0.08), specular=0.6, shininess=0.8)
 BROWN_FLUID = Look((0.82, 0.55, 0.24, 0.5), specular=0.6, shininess=0.8)
 MILKY_FLUID = Look((0.96, 0.95, 0.91, 0.78), specular=0.5, shininess=0.7)
 SEAL_PLASTIC = Look((0.93, 0.93, 0.96, 0.96), specular=0.5, shininess=0.6)
