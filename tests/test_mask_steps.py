@@ -212,7 +212,7 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     # Growth to the half-opacity line stops at the film; only where the film's own end meets the screen
     # next to the nozzle (two corner pixels) can a film pixel pass it.
     assert ((part == 1) & ~seal).sum() <= 2
-    assert (part[13:27, 34:56] == 2).all() and (part == 2).sum() == 14 * 22  # grown over the foil margin
+    assert (part[12:28, 34:56] == 2).all() and (part == 2).sum() == 16 * 22  # grown over the foil margin
     assert (part[13:27, 14:30] == 3).all()  # opaque, but not the seal
     assert (part[~obj] == 0).all() and (part[obj] > 0).all()
     # Without its blue cap (out of frame) an opaque region is no seal.
