@@ -195,3 +195,12 @@ def test_inputs_must_be_rgb_uint8():
         apply_camera(np.zeros((8, 8), np.uint8), IDENTITY, np.random.default_rng(0))
     with pytest.raises(ValueError):
         apply_screen_appearance(np.zeros((8, 8, 3), np.float32), IDENTITY)
+
+
+def test_example_sheet_command_writes_an_image(tmp_path):
+    from monitorgen.io import read_image
+    from monitorgen.realism import _main
+
+    out = tmp_path / "realism.png"
+    assert _main(["--out", str(out), "--poses", "2"]) == 0
+    assert read_image(out).shape == (2 * (320 + 22), 3 * 320, 3)

@@ -186,3 +186,18 @@ def test_truncated_image_with_a_valid_header_fails_when_drawn(tmp_path):
     with pytest.raises(MonitorgenError, match="trunc.png"):
         for s in range(20):
             source.sample(np.random.default_rng(s))
+
+
+def test_odd_sizes_work_for_every_family():
+    for category in DTD_CATEGORIES:
+        assert generate_texture(category, 17, np.random.default_rng(0)).shape == (17, 17, 3)
+
+
+def test_contact_sheet_command_writes_all_families(tmp_path):
+    from monitorgen.io import read_image
+    from monitorgen.textures import _main
+
+    out = tmp_path / "sheet.png"
+    assert _main(["--out", str(out), "--size", "24"]) == 0
+    sheet = read_image(out)
+    assert sheet.shape[1] == 8 * 200 and sheet.shape[0] == 6 * (200 + 22)  # 47 tiles: 8 columns, 6 rows
