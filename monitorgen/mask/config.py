@@ -27,7 +27,10 @@ class PartRange:
     ``key_hue``/``key_saturation`` colour when a key is given (the seal's blue cap: the milky chamber is
     as opaque and can come as close to the rim's edge). The kept region then grows by up to ``grow_px`` pixels into neighbours of
     opacity >= ``grow_alpha`` (a chamber's clear foil margin around its fluid), or, with ``grow_alpha``
-    None, to its half-opacity line (see :func:`monitorgen.mask.steps.grow_to_half_opacity`). The last range
+    None, to its half-opacity line (see :func:`monitorgen.mask.steps.grow_to_half_opacity`); ``grow_mm``
+    adds a metric growth, turned into pixels with the object's distance from the camera (the foil margin
+    of a chamber is a few millimetres whatever the view). ``fill_holes`` closes holes that noise punched
+    into an opaque part. The last range
     of a class is the fallback: every object pixel no earlier range took.
     """
 
@@ -43,6 +46,8 @@ class PartRange:
     single: bool = True
     grow_alpha: float | None = None
     grow_px: int = 0
+    grow_mm: float = 0.0
+    fill_holes: bool = False
 
 
 def _default_parts() -> dict[str, tuple[PartRange, ...]]:
@@ -52,10 +57,11 @@ def _default_parts() -> dict[str, tuple[PartRange, ...]]:
     # bare rim around it; everything else (clear and milky chambers, rim, lug) is "other".
     return {
         "transfusion_bag": (
-            PartRange("transfusion_bag_seal", alpha=(0.95, 1.0), most_opaque=True, key_hue=(100, 130),
-                      key_saturation=(90, 255), key_min_pixels=12, grow_px=1),
+            PartRange("transfusion_bag_seal", alpha=(0.9, 1.0), most_opaque=True, key_hue=(100, 130),
+                      key_saturation=(90, 255), key_min_pixels=12, grow_px=3, fill_holes=True),
+            # The chamber's foil is 2.5-3 mm wider than its fluid on every side (scene model).
             PartRange("transfusion_bag_center", hue=(4, 30), saturation=(30, 255), value=(40, 255),
-                      grow_alpha=0.64, grow_px=4),
+                      grow_alpha=0.2, grow_mm=2.25, fill_holes=True),
             PartRange("transfusion_bag_other"),
         ),
     }

@@ -218,7 +218,7 @@ def mask_pose(
         instance[m] = obj.instance
         ranges = cfg.parts.get(L.SEMANTIC_CLASSES[obj.class_id])
         if ranges:
-            part[m] = part_labels(hsv_own, alpha_s, m, ranges, cfg)[m]
+            part[m] = part_labels(hsv_own, alpha_s, m, ranges, cfg, pixels_per_mm(obj, camera))[m]
         instances.append(Instance(obj.instance, obj.class_id, int(m.sum()), k))
 
     objects = semantic >= L.THING_IDS[0]
@@ -252,10 +252,18 @@ def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np
     return out
 
 
-def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges, cfg: MaskConfig) -> np.ndarray:
+def pixels_per_mm(obj: PlacedObject, camera: Camera) -> float:
+    """Image scale at the object: focal length (px) over its depth in the camera (mm)."""
+    p = np.linalg.inv(camera.world_T_camera) @ np.append(obj.position, 1.0)
+    return float(camera.K[0, 0] / (1000.0 * p[2])) if p[2] > 1e-6 else 0.0
+
+
+def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges, cfg: MaskConfig,
+                px_per_mm: float = 0.0) -> np.ndarray:
     """Step 8 for one object: part ids inside ``mask`` (see :func:`monitorgen.mask.steps.part_regions`)."""
     ids = {r.part: L.part_id(r.part) for r in ranges}
-    return steps.part_regions(hsv_own, alpha, mask, ranges, ids, cfg.min_part_area, cfg.part_close_kernel)
+    return steps.part_regions(hsv_own, alpha, mask, ranges, ids, cfg.min_part_area, cfg.part_close_kernel,
+                              px_per_mm)
 
 
 def _convex_region(mask: np.ndarray) -> np.ndarray:

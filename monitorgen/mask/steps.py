@@ -329,6 +329,7 @@ def part_regions(
     part_ids: dict[str, int],
     min_area: int = 0,
     close_kernel: int = 1,
+    px_per_mm: float = 0.0,
 ) -> np.ndarray:
     """Step 8: the part id of each pixel of one object, by the class's colour/opacity ranges.
 
@@ -361,11 +362,14 @@ def part_regions(
         elif min_area > 0 and hit.any():
             comp, _ = object_masks(hit, min_area)
             hit = comp > 0
-        if hit.any() and r.grow_px > 0:
+        if hit.any() and r.fill_holes:
+            hit = outer_contours_filled(hit)[0] & free
+        grow = r.grow_px + int(round(r.grow_mm * px_per_mm))
+        if hit.any() and grow > 0:
             if r.grow_alpha is None:
-                hit = grow_to_half_opacity(hit, alpha, free, r.grow_px)
+                hit = grow_to_half_opacity(hit, alpha, free, grow)
             else:
-                hit = geodesic_grow(hit, free & (alpha >= r.grow_alpha), r.grow_px)
+                hit = geodesic_grow(hit, free & (alpha >= r.grow_alpha), grow)
         out[hit] = pid
         free &= ~hit
     return out
