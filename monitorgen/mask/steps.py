@@ -294,16 +294,18 @@ def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: n
     return comp == ids[pool][int(np.argmax(mean[pool]))]
 
 
-def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndarray, steps_px: int) -> np.ndarray:
+def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndarray, steps_px: int,
+                         outside_px: int = 2) -> np.ndarray:
     """Grow ``region`` by up to ``steps_px`` one-pixel steps into ``allowed`` pixels that lie on its side of
     the half-opacity line: ``alpha >= (a_in + a_out) / 2`` with ``a_in`` the region's mean opacity and
-    ``a_out`` the local minimum opacity (3 x 3) around the pixel, i.e. what lies beyond the edge (0 for the
+    ``a_out`` the local minimum opacity within ``outside_px`` pixels (a square window) around the pixel, i.e. what lies beyond the edge (0 for the
     screen, the film's level for a film). Anti-aliased edges of an opaque part over a faint film or the
     screen so end where a rasteriser's pixel-centre rule puts them."""
     if not region.any() or steps_px <= 0:
         return region
     a_in = float(alpha[region].mean())
-    a_out = cv2.erode(np.where(allowed, alpha, 0.0).astype(np.float32), np.ones((3, 3), np.uint8))
+    k = 2 * outside_px + 1
+    a_out = cv2.erode(np.where(allowed, alpha, 0.0).astype(np.float32), np.ones((k, k), np.uint8))
     ok = (alpha >= 0.5 * (a_in + a_out)) & allowed
     return geodesic_grow(region, ok, steps_px)
 
