@@ -1159,7 +1159,8 @@ class FolderTextures:
     """Textures from a folder of the user's images (searched recursively), e.g. a DTD copy's ``dtd/images``.
 
     Validation happens at construction so that a capture fails before it writes anything: the folder must
-    exist, be a folder, and hold at least one ``.jpg/.jpeg/.png/.bmp/.tif(f)`` file, and every such file must
+    exist, be a folder, and hold at least one ``.jpg/.jpeg/.png/.bmp/.tif(f)`` file (hidden files and folders,
+    whose names start with a dot, are ignored), and every such file must
     start with its format's signature (a cheap header check: reading a few bytes of each of DTD's 5,640
     files takes well under a second, where decoding them all would take a minute). A file that passes the
     check but still fails to decode when drawn raises :class:`MonitorgenError` naming it then.
@@ -1172,7 +1173,12 @@ class FolderTextures:
             raise MonitorgenError(f"texture dir {root}: does not exist")
         if not root.is_dir():
             raise MonitorgenError(f"texture dir {root}: is not a directory")
-        files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+        files = sorted(
+            p for p in root.rglob("*")
+            if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()
+            # hidden entries (macOS "._x.jpg" resource forks, ".thumbnails/") are not the user's images
+            and not any(part.startswith(".") for part in p.relative_to(root).parts)
+        )
         if not files:
             raise MonitorgenError(f"texture dir {root}: holds no images ({', '.join(IMAGE_SUFFIXES)})")
         for path in files:

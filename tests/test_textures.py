@@ -135,6 +135,9 @@ def _write_folder(root):
     write_image(root / "banded" / "b.png", np.full((30, 30, 3), 90, np.uint8))
     write_image(root / "dotted" / "c.png", np.full((64, 64, 3), 170, np.uint8))
     (root / "notes.txt").write_text("not an image")
+    (root / "banded" / "._a.jpg").write_bytes(b"macOS resource fork, not an image")  # hidden: ignored
+    (root / ".thumbnails").mkdir()
+    (root / ".thumbnails" / "x.png").write_bytes(b"junk")
 
 
 def test_folder_source_reads_images_recursively_in_sorted_order(tmp_path):
