@@ -22,7 +22,8 @@ import io as _io
 import shutil
 import sys
 import time
-from dataclasses import dataclass
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -90,6 +91,8 @@ class PoseResult:
     ground_truth: LabelMap
     depth: np.ndarray
     record: dict[str, Any]
+    placements: list = field(default_factory=list)
+    """The scene's placements (pool slots), for callers that re-pose the scene (the benchmark)."""
 
 
 class PoseRenderer:
@@ -169,8 +172,11 @@ class PoseRenderer:
             frames[stem] = apply_camera(image, settings, rng) if realism else image
         depth = r.depth()
         front = r.segmentation()
-        r.update(self.data, hide_films=True)
-        behind = r.segmentation()
+        if any(scene.pool[p.slot].has_parts for p in placements):
+            r.update(self.data, hide_films=True)
+            behind = r.segmentation()
+        else:  # without parts the film-hidden pass cannot change a label: skip the render
+            behind = front
 
         slot_instance = np.zeros(len(scene.pool), np.int32)
         for p in placements:
@@ -209,7 +215,7 @@ class PoseRenderer:
                           "attempts": view.attempts},
             "camera_settings": settings.to_json(),
         }
-        return PoseResult(frames, gt, depth.astype(np.float32), record)
+        return PoseResult(frames, gt, depth.astype(np.float32), record, placements)
 
 
 # --- writing, manifest, resume ------------------------------------------------------------------------
@@ -326,16 +332,28 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
         todo = [i for i in range(cfg.poses) if i not in records]
         frames_per_pose = 2 + cfg.textures
         t0 = time.perf_counter()
+        # One writer thread encodes and writes pose i while pose i + 1 renders (PNG encoding releases the
+        # GIL); at most one pose is in flight, and the manifest lists a pose only once its folder is renamed.
         with tqdm(total=cfg.poses, initial=len(records), desc="capture", unit="pose", file=sys.stderr,
-                  disable=not cfg.progress, dynamic_ncols=True) as bar:
-            for index in todo:
-                result = renderer.render(index)
-                write_pose(out, result)
+                  disable=not cfg.progress, dynamic_ncols=True) as bar, ThreadPoolExecutor(1) as writer:
+            pending: tuple[int, PoseResult, Future] | None = None
+
+            def finish(job: tuple[int, PoseResult, Future]) -> None:
+                index, result, future = job
+                future.result()
                 records[index] = result.record
                 write_manifest(out, cfg, records)
                 if on_pose is not None:
                     on_pose(index, result)
                 bar.update(1)
+
+            for index in todo:
+                result = renderer.render(index)
+                if pending is not None:
+                    finish(pending)
+                pending = (index, result, writer.submit(write_pose, out, result))
+            if pending is not None:
+                finish(pending)
         seconds = time.perf_counter() - t0
     finally:
         renderer.close()

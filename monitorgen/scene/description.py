@@ -117,6 +117,10 @@ class ObjectAsset:
         return np.array([max(-lo[0], hi[0]), max(-lo[1], hi[1]), hi[2] / 2.0])
 
     @property
+    def has_parts(self) -> bool:
+        return any(g.part != NO_PART for g in self.geoms)
+
+    @property
     def height(self) -> float:
         return float(self.bounds()[1][2])
 
