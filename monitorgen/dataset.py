@@ -19,6 +19,7 @@ Must not touch the capture folder, the renderer or the network.
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -211,7 +212,7 @@ def build_dataset(config: DatasetConfig, progress: bool = True) -> MaskReport:
     manifest = read_manifest(capture)
     if out.exists() and not out.is_dir():
         raise MonitorgenError(f"{out}: exists and is not a folder")
-    fingerprint = _fingerprint(manifest, config)
+    fingerprint = json.loads(json.dumps(_fingerprint(manifest, config)))  # as it reads back (tuples -> lists)
     stamp = out / "poses" / "_fingerprint.json"
     if stamp.is_file() and read_json(stamp) != fingerprint:
         raise MonitorgenError(f"{out}: holds a dataset made from another capture or mask config; "

@@ -52,3 +52,13 @@ def copy_capture(tmp_path):
         return dst
 
     return copy
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tiny_capture, tmp_path_factory) -> Path:
+    """``monitorgen mask`` run on ``tiny_capture`` (read-only; made once per session)."""
+    from monitorgen.dataset import DatasetConfig, build_dataset
+
+    out = tmp_path_factory.mktemp("tiny_dataset") / "dataset"
+    build_dataset(DatasetConfig(capture=tiny_capture, out=out), progress=False)
+    return out

@@ -1,0 +1,120 @@
+"""The mask pipeline on real tiny captures (MuJoCo renders, camera realism on and off).
+
+The goals (object IoU >= 0.98, seal IoU >= 0.95) are for 480 x 480 images. An IoU loss comes from the
+boundary, and at a fixed boundary error in pixels it grows with perimeter / area, i.e. as 1 / image side:
+at side S the goal becomes 1 - (1 - goal) * 480 / S. The fixtures are 128 px, so the tests ask for the goals
+scaled that way (0.925 for objects, 0.8125 for the seal); docs/mask.md reports the 480 px numbers.
+The seal at 128 px with realism is a few dozen blurred pixels (its 10 mm nozzle is 2-3 px wide), so the
+seal goal is tested on the clean capture; the object and instance goals on the realistic one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from monitorgen import labels as L
+from monitorgen.io import read_image, read_json
+from monitorgen.mask.config import MaskConfig
+from monitorgen.mask.pipeline import Camera, PlacedObject, footprint, mask_pose
+
+
+def scaled_goal(goal: float, side: int) -> float:
+    return 1.0 - (1.0 - goal) * 480.0 / side
+
+
+def _poses(capture):
+    manifest = read_json(capture / "manifest.json")
+    for p in manifest["poses"]:
+        yield (p, read_image(capture / p["blue"]), read_image(capture / p["black"]),
+               L.LabelMap.read(capture / p["ground_truth"]),
+               [PlacedObject.from_manifest(o) for o in p["objects"]], Camera.from_manifest(p["camera"]))
+
+
+def _run(capture, config=MaskConfig()):
+    inter, union = {}, {}
+    found = visible = 0
+    for _, blue, black, gt, placed, camera in _poses(capture):
+        res = mask_pose(blue, black, placed, camera, config, np.random.default_rng(0))
+        pred = res.labels
+        for key, a, b in [(("class", c), pred.semantic == c, gt.semantic == c) for c in L.THING_IDS] + \
+                         [(("part", p), pred.part == p, gt.part == p) for p in (L.SEAL,)]:
+            inter[key] = inter.get(key, 0) + int((a & b).sum())
+            union[key] = union.get(key, 0) + int((a | b).sum())
+        for c in L.THING_IDS:
+            for i in np.unique(gt.instance[(gt.semantic == c) & (gt.instance > 0)]):
+                visible += 1
+                g = (gt.semantic == c) & (gt.instance == i)
+                p = (pred.semantic == c) & (pred.instance == i)
+                found += int((g & p).sum() / max(1, (g | p).sum()) >= 0.5)
+    iou = {k: inter[k] / union[k] for k in union if union[k]}
+    return iou, found, visible
+
+
+def test_realistic_capture_reaches_the_scaled_object_goals_and_finds_every_instance(tiny_capture):
+    side = read_json(tiny_capture / "manifest.json")["image_size"][0]
+    iou, found, visible = _run(tiny_capture)
+    goal = scaled_goal(0.98, side)
+    classes = {k[1]: v for k, v in iou.items() if k[0] == "class"}
+    assert classes, "the fixture shows no objects"
+    for c, v in classes.items():
+        assert v >= goal, f"{L.SEMANTIC_CLASSES[c]} IoU {v:.4f} < {goal:.4f}"
+    assert visible > 0 and found == visible
+
+
+def test_clean_capture_reaches_the_scaled_seal_goal(tiny_capture_clean):
+    side = read_json(tiny_capture_clean / "manifest.json")["image_size"][0]
+    iou, found, visible = _run(tiny_capture_clean)
+    assert ("part", L.SEAL) in iou, "the fixture shows no seal"
+    assert iou[("part", L.SEAL)] >= scaled_goal(0.95, side)
+    assert all(v >= scaled_goal(0.98, side) for k, v in iou.items() if k[0] == "class")
+    assert found == visible
+
+
+def test_footprints_from_the_manifest_cover_the_objects_ground_truth(tiny_capture):
+    for _, blue, _, gt, placed, camera in _poses(tiny_capture):
+        for obj in placed:
+            g = (gt.semantic == obj.class_id) & (gt.instance == obj.instance)
+            if g.any():
+                assert (g & footprint(obj, camera, margin=2)).sum() >= 0.98 * g.sum()
+
+
+def test_classes_come_from_the_manifest_not_the_pixels(tiny_capture):
+    # Swap the classes the robot says it placed: the same regions must come out with the swapped classes.
+    p, blue, black, gt, placed, camera = next(_poses(tiny_capture))
+    swapped = [PlacedObject(L.BOTTLE if o.class_id != L.BOTTLE else L.MEDICAL_BAG, o.instance, o.position,
+                            o.quat_wxyz, o.half_extent) for o in placed]
+    a = mask_pose(blue, black, placed, camera, MaskConfig(), np.random.default_rng(0)).labels
+    b = mask_pose(blue, black, swapped, camera, MaskConfig(), np.random.default_rng(0)).labels
+    assert np.array_equal(a.instance, b.instance)
+    for o, s in zip(placed, swapped):
+        m = a.instance == o.instance
+        if m.any():
+            assert (a.semantic[m] == o.class_id).all() and (b.semantic[m] == s.class_id).all()
+
+
+def test_quantisers_agree_and_the_result_is_deterministic(tiny_capture):
+    _, blue, black, _, placed, camera = next(_poses(tiny_capture))
+    run = lambda q, seed: mask_pose(blue, black, placed, camera, MaskConfig(quantiser=q),
+                                    np.random.default_rng(seed))
+    a, b = run("histogram", 3), run("histogram", 3)
+    assert np.array_equal(a.labels.encode(), b.labels.encode()) and np.array_equal(a.alpha, b.alpha)
+    k = run("kmeans", 3)
+    assert (k.labels.semantic == a.labels.semantic).mean() > 0.995
+
+
+def test_matte_is_an_opacity_in_0_1_and_zero_away_from_objects(tiny_capture):
+    _, blue, black, gt, placed, camera = next(_poses(tiny_capture))
+    res = mask_pose(blue, black, placed, camera, MaskConfig(), np.random.default_rng(0))
+    assert res.alpha.dtype == np.float32 and res.alpha.min() >= 0 and res.alpha.max() <= 1
+    import cv2
+
+    objects = cv2.dilate((res.labels.semantic >= 2).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    assert (res.alpha[~objects] == 0).all()
+    assert res.alpha[gt.semantic >= 2].mean() > 0.2
+
+
+def test_mismatched_frames_are_refused(tiny_capture):
+    _, blue, black, _, placed, camera = next(_poses(tiny_capture))
+    with pytest.raises(ValueError):
+        mask_pose(blue, black[:-1], placed, camera, MaskConfig(), np.random.default_rng(0))

@@ -1,0 +1,73 @@
+"""``monitorgen quality``: the metrics on known answers, and the report on a real dataset."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+from click.testing import CliRunner
+
+from monitorgen import labels as L
+from monitorgen.cli import main
+from monitorgen.io import read_json
+from monitorgen.quality import boundary_f, evaluate, match_instances, run_quality
+
+
+def _square(shift: int = 0, size: int = 64) -> np.ndarray:
+    m = np.zeros((size, size), bool)
+    m[16 + shift : 48 + shift, 16:48] = True
+    return m
+
+
+def test_boundary_f_is_one_within_tolerance_and_drops_beyond():
+    assert boundary_f(_square(), _square()) == 1.0
+    assert boundary_f(_square(1), _square(), tolerance=2) == 1.0
+    # Shifted by 4 px, only the two vertical sides' pixels within 2 px of each other still match.
+    f = boundary_f(_square(4), _square(), tolerance=2)
+    assert 0.3 < f < 0.75
+    assert boundary_f(np.zeros((8, 8), bool), np.zeros((8, 8), bool)) == 1.0
+
+
+def test_match_instances_is_class_aware_at_iou_one_half():
+    sem = np.zeros((20, 20), np.uint8)
+    inst = np.zeros_like(sem)
+    sem[2:8, 2:8], inst[2:8, 2:8] = L.BOTTLE, 1
+    sem[10:18, 10:18], inst[10:18, 10:18] = L.MEDICAL_BAG, 2
+    gt = L.LabelMap(sem, inst, np.zeros_like(sem))
+    assert match_instances(gt, gt) == (2, 2, 0)
+    wrong = L.LabelMap(np.where(sem == L.BOTTLE, L.TRANSFUSION_BAG, sem), inst, np.zeros_like(sem))
+    assert match_instances(wrong, gt) == (2, 1, 1)
+
+
+def test_perfect_labels_score_one(tiny_dataset, tiny_capture, tmp_path):
+    # Replace the auto-labels by the ground truth itself: every IoU and F must be exactly 1.
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny_dataset, ds)
+    meta = read_json(ds / "dataset.json")
+    manifest = read_json(tiny_capture / "manifest.json")
+    gt = {p["id"]: p["ground_truth"] for p in manifest["poses"]}
+    for im in meta["images"]:
+        shutil.copy(tiny_capture / gt[im["pose"]], ds / im["label"])
+    rep = evaluate(ds)
+    assert all(c["iou"] in (None, 1.0) and c["boundary_f"] in (None, 1.0) for c in rep.classes.values())
+    assert all(p["iou"] in (None, 1.0) for p in rep.parts.values())
+    assert rep.instances["found"] == rep.instances["visible"] > 0 and rep.instances["spurious"] == 0
+    assert all(rep.goals.values())
+
+
+def test_report_on_the_auto_labels(tiny_dataset, tmp_path):
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny_dataset, ds)
+    rep = run_quality(ds)
+    saved = read_json(ds / "quality.json")
+    assert saved["classes"]["bottle"]["iou"] == rep.classes["bottle"]["iou"]
+    thing_ious = [rep.classes[n]["iou"] for n in ("transfusion_bag", "medical_bag", "bottle")]
+    assert all(v is None or 0.5 < v <= 1.0 for v in thing_ious)
+    assert rep.instances["placed"] >= rep.instances["visible"] > 0
+    result = CliRunner().invoke(main, ["quality", str(ds)])
+    assert result.exit_code == 0 and "bound.F@2" in result.output and "transfusion_bag_seal" in result.output
+
+
+def test_quality_of_a_folder_that_is_no_dataset(tmp_path):
+    result = CliRunner().invoke(main, ["quality", str(tmp_path)])
+    assert result.exit_code == 2 and "dataset.json" in result.output
