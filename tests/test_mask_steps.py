@@ -191,13 +191,13 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     h, w = 40, 90
     obj = np.zeros((h, w), bool)
     obj[10:30, 10:70] = True  # the welded rim
-    obj[14:26, 70:78] = True  # a port film at the right end
+    obj[11:29, 70:78] = True  # a port film at the right end, wider than the nozzle by 6 px a side
     obj[17:23, 78:88] = True  # the cap sticks out of it
     hsv = np.zeros((h, w, 3), np.uint8)
     hsv[..., :] = (0, 10, 200)  # milky white everywhere
     hsv[13:27, 35:55] = (18, 150, 160)  # a light-brown central chamber
     alpha = np.full((h, w), 0.5, np.float32)
-    alpha[14:26, 70:78] = 0.77
+    alpha[11:29, 70:78] = 0.77
     alpha[12:28, 36:54] = 0.9  # the central chamber's fluid
     alpha[12:28, 34:36] = alpha[12:28, 54:56] = 0.7  # its foil margin, more opaque than the rim
     alpha[13:27, 14:30] = 0.985  # an opaque milky chamber, inside the rim
@@ -209,9 +209,10 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     ids = {"transfusion_bag_seal": 1, "transfusion_bag_center": 2, "transfusion_bag_other": 3}
     part = steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5)
     assert (part[seal] == 1).all()
-    # Growth to the half-opacity line stops at the film; only where the film's own end meets the screen
-    # next to the nozzle (two corner pixels) can a film pixel pass it.
-    assert ((part == 1) & ~seal).sum() <= 2
+    # Growth to the half-opacity line stops at the film; only along the film's own outermost pixels next
+    # to the nozzle (where the screen is beyond them) can it creep, one pixel per growth step and side.
+    grow = ranges[0].grow_px
+    assert ((part == 1) & ~seal).sum() <= 2 * grow
     assert (part[12:28, 34:56] == 2).all() and (part == 2).sum() == 16 * 22  # grown over the foil margin
     assert (part[13:27, 14:30] == 3).all()  # opaque, but not the seal
     assert (part[~obj] == 0).all() and (part[obj] > 0).all()

@@ -298,14 +298,19 @@ def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndar
                          outside_px: int = 2) -> np.ndarray:
     """Grow ``region`` by up to ``steps_px`` one-pixel steps into ``allowed`` pixels that lie on its side of
     the half-opacity line: ``alpha >= (a_in + a_out) / 2`` with ``a_in`` the region's mean opacity and
-    ``a_out`` the local minimum opacity within ``outside_px`` pixels (a square window) around the pixel, i.e. what lies beyond the edge (0 for the
-    screen, the film's level for a film). Anti-aliased edges of an opaque part over a faint film or the
+    ``a_out`` the local minimum opacity of the object within ``outside_px`` pixels (a square window) around
+    the pixel, i.e. what lies beyond the edge (the film's level for a film; 0, the screen's, for the
+    object's outermost pixels). Anti-aliased edges of an opaque part over a faint film or the
     screen so end where a rasteriser's pixel-centre rule puts them."""
     if not region.any() or steps_px <= 0:
         return region
     a_in = float(alpha[region].mean())
     k = 2 * outside_px + 1
-    a_out = cv2.erode(np.where(allowed, alpha, 0.0).astype(np.float32), np.ones((k, k), np.uint8))
+    # Beyond the edge: the lowest opacity of the object nearby; for the object's own outermost pixels
+    # (next to the screen) the screen's 0.
+    a_out = cv2.erode(np.where(allowed | region, alpha, 1.0).astype(np.float32), np.ones((k, k), np.uint8))
+    at_outline = cv2.dilate((~(allowed | region)).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    a_out[at_outline] = 0.0
     ok = (alpha >= 0.5 * (a_in + a_out)) & allowed
     return geodesic_grow(region, ok, steps_px)
 
