@@ -207,7 +207,9 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     hsv[17:23, 80:88] = (115, 180, 200)  # the cap is saturated blue (the key that tells it from a chamber)
     ranges = MaskConfig().parts["transfusion_bag"]
     ids = {"transfusion_bag_seal": 1, "transfusion_bag_center": 2, "transfusion_bag_other": 3}
-    part = steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5)
+    # An image scale at which the centre's metric foil margin is one pixel.
+    scale = 1.0 / ranges[1].grow_mm
+    part = steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5, px_per_mm=scale)
     assert (part[seal] == 1).all()
     # The seal grows to its half-opacity line, never beyond its growth budget. (Known limit, see
     # docs/mask.md: film pixels next to the bare rim, within that budget, can pass the line too.)
@@ -219,7 +221,7 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     assert (part[~obj] == 0).all() and (part[obj] > 0).all()
     # Without its blue cap (out of frame) an opaque region is no seal.
     hsv[17:23, 80:88] = (0, 10, 200)
-    assert not (steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5) == 1).any()
+    assert not (steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5, px_per_mm=scale) == 1).any()
 
 
 def test_grow_to_half_opacity_stops_at_the_half_level():
