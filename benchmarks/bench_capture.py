@@ -21,7 +21,7 @@ from pathlib import Path
 
 import monitorgen  # noqa: F401  (MUJOCO_GL before mujoco)
 
-POSES = int(os.environ.get("BENCH_CAPTURE_POSES", "4"))
+POSES = int(os.environ.get("BENCH_CAPTURE_POSES", "6"))
 SIZE = int(os.environ.get("BENCH_CAPTURE_SIZE", "480"))
 TEXTURES = 4
 REPEATS = 3

@@ -7,8 +7,8 @@ after every pose, listing complete poses only), resume and the argument check ag
 Must not import the mask pipeline or the network (data flows one way: capture -> mask -> model).
 
 Determinism: pose ``i`` draws everything (objects, view, camera settings, textures, sensor noise) from
-``numpy.random.default_rng([seed, i])``, so a pose's bytes depend only on the arguments and its index: a
-resumed capture equals an uninterrupted one.
+streams spawned by ``numpy.random.default_rng([seed, i])``, so a pose's bytes depend only on the arguments
+and its index: a resumed capture equals an uninterrupted one, whatever thread ran which stage.
 
 Layout of OUT (see docs/capture.md)::
 
@@ -84,6 +84,19 @@ def compose_ground_truth(front: np.ndarray, behind: np.ndarray, semantic: np.nda
 
 
 @dataclass
+class PosePlan:
+    """What a pose will show, decided before any rendering: objects, view, camera settings, screen textures."""
+
+    index: int
+    placements: list
+    view: Any
+    settings: Any
+    textures: list[tuple[str, str, np.ndarray]]
+    """(file stem, texture name, screen texture) per frame: blue, black, then the textured ones."""
+    noise_rng: np.random.Generator
+
+
+@dataclass
 class PoseResult:
     """Everything one pose writes: frames by file stem, the label map, depth, and its manifest record."""
 
@@ -93,13 +106,26 @@ class PoseResult:
     record: dict[str, Any]
     placements: list = field(default_factory=list)
     """The scene's placements (pool slots), for callers that re-pose the scene (the benchmark)."""
+    settings: Any = None
+    noise_rng: np.random.Generator | None = None
+    developed: bool = False
+    """False while ``frames`` are the renderer's clean images; :meth:`PoseRenderer.develop` applies the camera."""
 
 
 class PoseRenderer:
     """Holds the compiled scene, the GL renderer, the viewpoint sampler and the texture source of a capture.
 
-    Creating one builds the model and the GL context (about a second); :meth:`render` makes one pose.
-    Reusable outside the CLI (the demo and the benchmark use it).
+    A pose goes through three stages, so that a capture can run them in a pipeline (plan the next pose and
+    develop + write the last one while this one renders):
+
+    1. :meth:`plan` (no GL): objects, viewpoint (IK), camera settings, screen textures;
+    2. :meth:`draw` (GL, the calling thread owns the context): the frames, depth, ground truth, record;
+    3. :meth:`develop` (no GL): the camera model on every RGB frame.
+
+    Randomness: the pose's generator ``default_rng([seed, index])`` spawns three independent streams
+    (scene, textures, sensor noise), so the stages may run in any thread and the bytes stay the same.
+    :meth:`render` runs the three in a row. Creating one builds the model and the GL context (about a
+    second). Reusable outside the CLI (the demo and the benchmark use it).
     """
 
     def __init__(self, cfg: CaptureConfig) -> None:
@@ -139,37 +165,44 @@ class PoseRenderer:
         return np.ascontiguousarray(image[y: y + th, x: x + tw])
 
     def render(self, index: int) -> PoseResult:
-        from .realism import CameraSettings, apply_camera, apply_screen_appearance, sample_camera_settings
-        from .render import intrinsics, world_T_camera
+        """All three stages of one pose in the calling thread."""
+        return self.develop(self.draw(self.plan(index)))
+
+    def plan(self, index: int) -> PosePlan:
+        from .realism import CameraSettings, apply_screen_appearance, sample_camera_settings
         from .scene.placement import place_objects
 
         cfg = self.cfg
-        rng = pose_rng(cfg.seed, index)
+        scene_rng, texture_rng, noise_rng = pose_rng(cfg.seed, index).spawn(3)
         scene = self.scene
         placements = place_objects(scene.pool, cfg.scene.objects, scene.screen.centre,
-                                   cfg.scene.placement_half_extent, cfg.scene.overlap, cfg.scene.min_gap, rng)
-        view = self.viewpoints.sample(rng)
+                                   cfg.scene.placement_half_extent, cfg.scene.overlap, cfg.scene.min_gap, scene_rng)
+        view = self.viewpoints.sample(scene_rng)
         realism = cfg.realism.enabled
-        # Clean captures record the identity settings (and draw nothing from rng for them).
-        settings = sample_camera_settings(cfg.realism, rng) if realism else CameraSettings.identity()
+        # Clean captures record the identity settings (and draw nothing for them).
+        settings = sample_camera_settings(cfg.realism, scene_rng) if realism else CameraSettings.identity()
         sources = [("blue", "uniform:blue", self._uniform["blue"]), ("black", "uniform:black", self._uniform["black"])]
-        texture_names = []
         for k in range(cfg.textures):
-            name, image = self.textures.sample(rng)
-            texture_names.append(name)
+            name, image = self.textures.sample(texture_rng)
             sources.append((f"textured_{k:02d}", name, self._screen_texture(image)))
+        if realism:  # the monitor's look, on every screen texture of the pose alike
+            sources = [(stem, name, apply_screen_appearance(t, settings)) for stem, name, t in sources]
+        return PosePlan(index, placements, view, settings, sources, noise_rng)
 
+    def draw(self, plan: PosePlan) -> PoseResult:
+        from .render import intrinsics, world_T_camera
+
+        cfg = self.cfg
+        scene = self.scene
+        placements, view, settings = plan.placements, plan.view, plan.settings
         scene.pose_scene(self.data, view.joint_angles, placements)
         r = self.renderer
-        r.set_screen_emission(settings.screen_emission if realism else 1.0)
+        r.set_screen_emission(settings.screen_emission)
         r.update(self.data)
         frames: dict[str, np.ndarray] = {}
-        for stem, _, texture in sources:
-            if realism:
-                texture = apply_screen_appearance(texture, settings)
+        for stem, _, texture in plan.textures:
             r.set_screen_texture(texture)
-            image = r.rgb()
-            frames[stem] = apply_camera(image, settings, rng) if realism else image
+            frames[stem] = r.rgb()
         depth = r.depth()
         front = r.segmentation()
         if any(scene.pool[p.slot].has_parts for p in placements):
@@ -184,7 +217,7 @@ class PoseRenderer:
         gl = scene.labels
         gt = compose_ground_truth(front, behind, gl.semantic, gl.slot, gl.part, gl.film, slot_instance)
 
-        pid = pose_id(index)
+        pid = pose_id(plan.index)
         rel = f"{POSES_DIR}/{pid}"
         objects = []
         for p in placements:
@@ -199,7 +232,7 @@ class PoseRenderer:
             "blue": f"{rel}/blue.png",
             "black": f"{rel}/black.png",
             "textured": [f"{rel}/textured_{k:02d}.png" for k in range(cfg.textures)],
-            "textures": texture_names,
+            "textures": [name for _, name, _ in plan.textures[2:]],
             "ground_truth": f"{rel}/ground_truth.png",
             "depth": f"{rel}/depth.npy",
             "camera": {
@@ -215,14 +248,32 @@ class PoseRenderer:
                           "attempts": view.attempts},
             "camera_settings": settings.to_json(),
         }
-        return PoseResult(frames, gt, depth.astype(np.float32), record, placements)
+        return PoseResult(frames, gt, depth.astype(np.float32), record, placements, settings, plan.noise_rng)
+
+    def develop(self, result: PoseResult) -> PoseResult:
+        """Apply the camera (exposure, white balance, blur, noise, JPEG) to every RGB frame, in place.
+
+        Each frame gets its own noise stream, spawned in frame order from the pose's noise generator.
+        """
+        from .realism import apply_camera
+
+        if result.developed:
+            return result
+        if self.cfg.realism.enabled:
+            streams = result.noise_rng.spawn(len(result.frames))
+            for (stem, image), rng in zip(list(result.frames.items()), streams):
+                result.frames[stem] = apply_camera(image, result.settings, rng)
+        result.developed = True
+        return result
 
 
 # --- writing, manifest, resume ------------------------------------------------------------------------
 
 
 def write_pose(out: Path, result: PoseResult) -> None:
-    """Write a pose into ``poses/.<id>.tmp`` and rename it to ``poses/<id>`` once every file is there."""
+    """Write a (developed) pose into ``poses/.<id>.tmp`` and rename it to ``poses/<id>`` once complete."""
+    if not result.developed:
+        raise ValueError("write_pose needs a developed pose (PoseRenderer.develop)")
     pid = result.record["id"]
     final = out / POSES_DIR / pid
     tmp = out / POSES_DIR / f".{pid}.tmp"
@@ -332,11 +383,17 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
         todo = [i for i in range(cfg.poses) if i not in records]
         frames_per_pose = 2 + cfg.textures
         t0 = time.perf_counter()
-        # One writer thread encodes and writes pose i while pose i + 1 renders (PNG encoding releases the
-        # GIL); at most one pose is in flight, and the manifest lists a pose only once its folder is renamed.
+        # A three-stage pipeline: a planner thread prepares pose i + 1 (IK, textures) and a writer thread
+        # develops and writes pose i - 1 while this thread renders pose i (GL stays in this thread; numpy,
+        # OpenCV and PNG encoding release the GIL). At most one pose waits in each stage; the manifest lists
+        # a pose only once its folder is renamed into place.
         with tqdm(total=cfg.poses, initial=len(records), desc="capture", unit="pose", file=sys.stderr,
-                  disable=not cfg.progress, dynamic_ncols=True) as bar, ThreadPoolExecutor(1) as writer:
+                  disable=not cfg.progress, dynamic_ncols=True) as bar, \
+                ThreadPoolExecutor(1) as planner, ThreadPoolExecutor(1) as writer:
             pending: tuple[int, PoseResult, Future] | None = None
+
+            def develop_and_write(result: PoseResult) -> None:
+                write_pose(out, renderer.develop(result))
 
             def finish(job: tuple[int, PoseResult, Future]) -> None:
                 index, result, future = job
@@ -347,11 +404,14 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
                     on_pose(index, result)
                 bar.update(1)
 
-            for index in todo:
-                result = renderer.render(index)
+            next_plan = planner.submit(renderer.plan, todo[0]) if todo else None
+            for k, index in enumerate(todo):
+                plan = next_plan.result()
+                next_plan = planner.submit(renderer.plan, todo[k + 1]) if k + 1 < len(todo) else None
+                result = renderer.draw(plan)
                 if pending is not None:
                     finish(pending)
-                pending = (index, result, writer.submit(write_pose, out, result))
+                pending = (index, result, writer.submit(develop_and_write, result))
             if pending is not None:
                 finish(pending)
         seconds = time.perf_counter() - t0
