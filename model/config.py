@@ -33,8 +33,11 @@ class EfficientPPSConfig:
     Feature pyramid and heads
         fpn_channels: width of the 2-way FPN (EfficientPS 256; 96 suits a CPU).
         head_channels: width of the semantic and part heads (EfficientPS 128).
-        norm: ``"batch"`` (default: folds into the convs at inference, so it is free on CPU; per-pixel
-            statistics over a few 480 px images are plenty) or ``"group"`` (batch-size independent).
+        norm: ``"group"`` (default) or ``"batch"`` for the FPN and all heads (EfficientPS uses iABN-sync over 16
+            images). With the 1-8 images a batch that fit one GPU or a CPU, BatchNorm's running statistics lag
+            the training weights and the mask head's RoI statistics differ between training (sampled RoIs) and
+            inference (detections): after the 60-step overfit in tests/test_efficientpps.py a BN network scores
+            ~20 % pixel accuracy in eval mode against ~95 % with GroupNorm, which costs ~3 % inference time.
         group_norm_groups: groups for ``norm="group"``.
     Classes
         num_semantic_classes: logits per pixel of the semantic head, indexed by dataset id (void included: its
@@ -76,7 +79,7 @@ class EfficientPPSConfig:
 
     fpn_channels: int = 96
     head_channels: int = 64
-    norm: str = "batch"
+    norm: str = "group"
     group_norm_groups: int = 8
 
     num_semantic_classes: int = len(labels.SEMANTIC_CLASSES)

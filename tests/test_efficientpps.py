@@ -106,13 +106,15 @@ def test_loss_weights_scale_the_named_losses():
     assert torch.allclose(weighted["loss_semantic"], 2 * base["loss_semantic"])
 
 
-def test_tiny_overfit_on_two_synthetic_images():
+def test_tiny_overfit_on_two_synthetic_images_and_then_predicts_them():
     torch.manual_seed(0)
     net = EfficientPPS(pretrained=True, **TINY).train()  # the packaged Lite0 ImageNet weights
-    images, targets = _batch(seed=3, sizes=((96, 96), (96, 96)))
+    rng = np.random.default_rng(3)
+    scenes = [synthetic_scene(rng, 96, 96) for _ in range(2)]
+    images, targets = [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes]
     optimiser = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=3e-3)
     history = []
-    for _ in range(40):
+    for _ in range(60):
         losses = net(images, targets)
         total = sum(losses.values())
         optimiser.zero_grad()
@@ -123,6 +125,22 @@ def test_tiny_overfit_on_two_synthetic_images():
     assert sum(last.values()) < 0.4 * sum(first.values())
     for name in ("loss_semantic", "loss_part", "loss_classifier", "loss_mask"):
         assert last[name] < 0.6 * first[name], name
+    # Eval mode reproduces the training images: every object found (IoU > 0.5, the PQ matching rule) with its
+    # class, most pixels right, and the transfusion bag's parts mostly right.
+    net.eval()
+    with torch.no_grad():
+        outputs = net(images, fusion="M_P")
+    for out, (_, truth) in zip(outputs, scenes):
+        semantic, instance, part = (out[k].numpy() for k in ("semantic", "instance", "part"))
+        assert (semantic == truth.semantic).mean() > 0.85
+        bag = truth.semantic == labels.TRANSFUSION_BAG
+        assert (part[bag] == truth.part[bag]).mean() > 0.7
+        for gt_id in range(1, int(truth.instance.max()) + 1):
+            gt = truth.instance == gt_id
+            ious = [(gt & (instance == k)).sum() / (gt | (instance == k)).sum() for k in range(1, int(instance.max()) + 1)]
+            assert ious and max(ious) > 0.5, f"object {gt_id} not found"
+            k = int(np.argmax(ious)) + 1
+            assert np.all(semantic[instance == k] == truth.semantic[gt][0])
 
 
 def test_bad_calls_are_clear_errors():
