@@ -362,6 +362,87 @@ class CaptureSummary:
         return self.frames_rendered / self.seconds if self.seconds > 0 else float("nan")
 
 
+def _pipeline(renderer: PoseRenderer, out: Path, todo: list[int], done: Callable[[int, PoseResult], None]) -> None:
+    """Render ``todo`` in a three-stage pipeline and call ``done(index, result)`` once each pose is on disk.
+
+    A planner thread prepares pose i + 1 (IK, textures) and a writer thread develops and writes pose i - 1
+    while the calling thread renders pose i (GL stays in this thread; numpy, OpenCV and PNG encoding release
+    the GIL). At most one pose waits in each stage.
+    """
+    with ThreadPoolExecutor(1) as planner, ThreadPoolExecutor(1) as writer:
+        pending: tuple[int, PoseResult, Future] | None = None
+
+        def develop_and_write(result: PoseResult) -> None:
+            write_pose(out, renderer.develop(result))
+
+        def finish(job: tuple[int, PoseResult, Future]) -> None:
+            index, result, future = job
+            future.result()
+            done(index, result)
+
+        next_plan = planner.submit(renderer.plan, todo[0]) if todo else None
+        for k, index in enumerate(todo):
+            plan = next_plan.result()
+            next_plan = planner.submit(renderer.plan, todo[k + 1]) if k + 1 < len(todo) else None
+            result = renderer.draw(plan)
+            if pending is not None:
+                finish(pending)
+            pending = (index, result, writer.submit(develop_and_write, result))
+        if pending is not None:
+            finish(pending)
+
+
+def _worker(cfg: CaptureConfig, todo: list[int], queue) -> None:
+    """A capture process of ``--workers N``: renders its share of the poses, reports each written pose."""
+    import os
+
+    # One llvmpipe thread per process: N single-threaded processes beat one process with N threads.
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    try:
+        renderer = PoseRenderer(cfg)
+        try:
+            _pipeline(renderer, cfg.out, todo, lambda index, result: queue.put(("pose", index, result.record)))
+        finally:
+            renderer.close()
+        queue.put(("done", None, None))
+    except MonitorgenError as e:
+        queue.put(("error", None, str(e)))
+    except BaseException as e:  # a crash in a worker must reach the parent, not hang it
+        queue.put(("error", None, f"capture worker failed: {type(e).__name__}: {e}"))
+
+
+def _run_workers(cfg: CaptureConfig, todo: list[int], done: Callable[[int, dict], None]) -> None:
+    """Split ``todo`` round-robin over ``cfg.workers`` spawned processes; the parent writes the manifest."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    shares = [todo[k:: cfg.workers] for k in range(cfg.workers)]
+    procs = [ctx.Process(target=_worker, args=(cfg, share, queue), daemon=True) for share in shares if share]
+    for p in procs:
+        p.start()
+    try:
+        running = len(procs)
+        while running:
+            try:
+                kind, index, payload = queue.get(timeout=1.0)
+            except Exception:  # queue.Empty: check that nobody died silently
+                if any(p.exitcode not in (None, 0) for p in procs):
+                    raise MonitorgenError("a capture worker died; re-run the same command to resume") from None
+                continue
+            if kind == "pose":
+                done(index, payload)
+            elif kind == "done":
+                running -= 1
+            else:
+                raise MonitorgenError(payload)
+    finally:
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+            p.join()
+
+
 def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] | None = None) -> CaptureSummary:
     """Make (or complete) the capture described by ``cfg``; see the module docstring.
 
@@ -370,6 +451,8 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
     """
     from tqdm import tqdm
 
+    if on_pose is not None and cfg.workers != 1:
+        raise ValueError("on_pose needs workers=1 (the poses live in other processes otherwise)")
     cfg.validate()
     check_out(cfg)
     renderer = PoseRenderer(cfg)  # texture dir, scene files and GL context checked here
@@ -383,37 +466,24 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
         todo = [i for i in range(cfg.poses) if i not in records]
         frames_per_pose = 2 + cfg.textures
         t0 = time.perf_counter()
-        # A three-stage pipeline: a planner thread prepares pose i + 1 (IK, textures) and a writer thread
-        # develops and writes pose i - 1 while this thread renders pose i (GL stays in this thread; numpy,
-        # OpenCV and PNG encoding release the GIL). At most one pose waits in each stage; the manifest lists
-        # a pose only once its folder is renamed into place.
         with tqdm(total=cfg.poses, initial=len(records), desc="capture", unit="pose", file=sys.stderr,
-                  disable=not cfg.progress, dynamic_ncols=True) as bar, \
-                ThreadPoolExecutor(1) as planner, ThreadPoolExecutor(1) as writer:
-            pending: tuple[int, PoseResult, Future] | None = None
+                  disable=not cfg.progress, dynamic_ncols=True) as bar:
 
-            def develop_and_write(result: PoseResult) -> None:
-                write_pose(out, renderer.develop(result))
-
-            def finish(job: tuple[int, PoseResult, Future]) -> None:
-                index, result, future = job
-                future.result()
-                records[index] = result.record
+            def done(index: int, record: dict[str, Any]) -> None:
+                records[index] = record  # the manifest lists a pose only once its folder is in place
                 write_manifest(out, cfg, records)
-                if on_pose is not None:
-                    on_pose(index, result)
                 bar.update(1)
 
-            next_plan = planner.submit(renderer.plan, todo[0]) if todo else None
-            for k, index in enumerate(todo):
-                plan = next_plan.result()
-                next_plan = planner.submit(renderer.plan, todo[k + 1]) if k + 1 < len(todo) else None
-                result = renderer.draw(plan)
-                if pending is not None:
-                    finish(pending)
-                pending = (index, result, writer.submit(develop_and_write, result))
-            if pending is not None:
-                finish(pending)
+            if cfg.workers == 1:
+                def done_here(index: int, result: PoseResult) -> None:
+                    done(index, result.record)
+                    if on_pose is not None:
+                        on_pose(index, result)
+
+                _pipeline(renderer, out, todo, done_here)
+            else:
+                renderer.close()  # checks done; each worker opens its own GL context
+                _run_workers(cfg, todo, done)
         seconds = time.perf_counter() - t0
     finally:
         renderer.close()

@@ -57,8 +57,10 @@ def main() -> None:
 @click.option("--azimuth", type=(float, float), default=(-180.0, 180.0), show_default=True,
               help="Camera azimuth around the screen centre, degrees: MIN MAX.")
 @click.option("--no-shadows", is_flag=True, help="Skip the shadow pass (about 3x faster RGB).")
+@click.option("--workers", type=int, default=1, show_default=True,
+              help="Capture processes, one render thread each (same bytes for any number).")
 def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, objects, distance, elevation, azimuth,
-            no_shadows):
+            no_shadows, workers):
     """Render blue, black and textured frames with exact ground truth from a robot flange camera."""
     from .capture import run_capture
     from .config import CaptureConfig, SceneConfig, ViewpointConfig
@@ -68,7 +70,7 @@ def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, objec
         out=out, poses=poses, textures=textures, size=size, seed=seed, texture_dir=texture_dir,
         scene=SceneConfig(objects=tuple(objects), overlap=overlap, shadows=not no_shadows),
         viewpoints=ViewpointConfig(distance=tuple(distance), elevation=tuple(elevation), azimuth=tuple(azimuth)),
-        realism=RealismConfig(enabled=not clean),
+        realism=RealismConfig(enabled=not clean), workers=workers,
     )
     summary = run_capture(cfg)
     click.echo(f"{out}: {summary.poses_total} poses ({summary.poses_rendered} rendered now, "

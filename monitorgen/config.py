@@ -122,6 +122,8 @@ class CaptureConfig:
     realism: RealismConfig = field(default_factory=RealismConfig)
     progress: bool = True
     """tqdm progress bar on stderr (does not change the bytes written)."""
+    workers: int = 1
+    """Capture processes (each with one llvmpipe thread); poses are split among them. Same bytes for any N."""
 
     def validate(self) -> None:
         """Reject bad arguments with one line, before anything is written."""
@@ -133,6 +135,8 @@ class CaptureConfig:
             raise MonitorgenError(f"--textures must lie in 0..{MAX_TEXTURES}, got {self.textures}")
         if not 0 <= self.seed < 2**63:
             raise MonitorgenError(f"--seed must lie in 0..2**63-1, got {self.seed}")
+        if not 1 <= self.workers <= 64:
+            raise MonitorgenError(f"--workers must lie in 1..64, got {self.workers}")
         if self.out.exists() and not self.out.is_dir():
             raise MonitorgenError(f"--out {self.out}: exists and is not a directory")
         self.scene.validate()

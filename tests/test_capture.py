@@ -220,6 +220,11 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tiny_capture, tmp_path):
     result = runner.invoke(main, _capture_cli(again))
     assert result.exit_code == 0, result.output
     assert _all_bytes(again) == _all_bytes(tiny_capture)
+    # Two worker processes (one pose each) write the same bytes as one.
+    parallel = tmp_path / "parallel"
+    result = runner.invoke(main, _capture_cli(parallel, "--workers", "2"))
+    assert result.exit_code == 0, result.output
+    assert _all_bytes(parallel) == _all_bytes(tiny_capture)
     other = tmp_path / "other"
     result = runner.invoke(main, _capture_cli(other)[:-1] + ["1"])
     assert result.exit_code == 0, result.output
@@ -295,6 +300,7 @@ def _bad_inputs(tmp_path: Path) -> list[tuple[str, list[str], Path]]:
         ("distance min > max", ["capture", "--out", str(out), "--distance", "0.5", "0.3"], out),
         ("distance beyond reach", ["capture", "--out", str(out), "--distance", "1.5", "2.0"], out),
         ("zero objects", ["capture", "--out", str(out), "--objects", "0", "2"], out),
+        ("zero workers", ["capture", "--out", str(out), "--workers", "0"], out),
         ("out is a file", ["capture", "--out", str(a_file)], a_file),
     ]
 
