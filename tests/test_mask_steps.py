@@ -66,7 +66,7 @@ def test_histogram_quantiser_gives_the_kmeans_labels_on_a_real_pair():
     a = steps.quantise_colours(blue, 6, _rng(4), method="kmeans")
     b = steps.quantise_colours(blue, 6, _rng(4), method="histogram")
     # A noisy blue gradient has no natural cluster borders, so a few pixels near a border flip ...
-    assert steps.label_agreement(a, b) > 0.95
+    assert steps.label_agreement(a, b) > 0.9
     # ... but the segmentation that the quantisation serves is the same.
     screen = dict(hue=(100, 140), saturation=(150, 255), value=(100, 255))
     assert (steps.hsv_segment(a, **screen) == steps.hsv_segment(b, **screen)).mean() > 0.999

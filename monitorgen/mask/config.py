@@ -25,7 +25,10 @@ class PartRange:
     reach the object's outline (a cap sticks out of the bag; a chamber sits inside its welded rim), the
     one of highest mean opacity, and only among regions holding at least ``key_min_pixels`` pixels of the
     ``key_hue``/``key_saturation`` colour when a key is given (the seal's blue cap: the milky chamber is
-    as opaque and can come as close to the rim's edge). The kept region then grows by up to ``grow_px`` pixels into neighbours of
+    as opaque and can come as close to the rim's edge). When no region holds the key (the cap is out of
+    frame), a region within ``anchor_radius_mm`` of ``anchor_m`` (a point in the object's frame, projected
+    with the placed object's pose and the camera: where the class's model has that part) is taken
+    instead. The kept region then grows by up to ``grow_px`` pixels into neighbours of
     opacity >= ``grow_alpha`` (a chamber's clear foil margin around its fluid), or, with ``grow_alpha``
     None, to its half-opacity line (see :func:`monitorgen.mask.steps.grow_to_half_opacity`); ``grow_mm``
     adds a metric growth, turned into pixels with the object's distance from the camera (the foil margin
@@ -43,6 +46,8 @@ class PartRange:
     key_hue: tuple[int, int] | None = None
     key_saturation: tuple[int, int] = (0, 255)
     key_min_pixels: int = 0
+    anchor_m: tuple[float, float, float] | None = None
+    anchor_radius_mm: float = 0.0
     single: bool = True
     grow_alpha: float | None = None
     grow_px: int = 0
@@ -58,7 +63,8 @@ def _default_parts() -> dict[str, tuple[PartRange, ...]]:
     return {
         "transfusion_bag": (
             PartRange("transfusion_bag_seal", alpha=(0.9, 1.0), most_opaque=True, key_hue=(100, 130),
-                      key_saturation=(90, 255), key_min_pixels=12, grow_px=3, fill_holes=True),
+                      key_saturation=(90, 255), key_min_pixels=12, anchor_m=(0.085, 0.0, 0.006),
+                      anchor_radius_mm=18.0, grow_px=3, fill_holes=True),
             # The chamber's foil is 2.5-3 mm wider than its fluid on every side (scene model).
             PartRange("transfusion_bag_center", hue=(4, 30), saturation=(30, 255), value=(40, 255),
                       grow_alpha=0.2, grow_mm=2.25, fill_holes=True),
@@ -93,6 +99,10 @@ class MaskConfig:
     screen_hue: tuple[int, int] = (100, 140)
     screen_saturation_fraction: float = 0.9
     screen_min_value_fraction: float = 0.45
+    # ... and whose pair difference is at least this fraction of its local upper envelope (window wider than
+    # any object, px at 480): a faint film that fell into a screen-coloured cluster is not screen.
+    envelope_fraction: float = 0.85
+    envelope_window: int = 160
     # Step 6: the object's own light in the black frame, above the screen's light there (black level,
     # glare) by this many levels, confirms a faint region.
     black_min_value: int = 12
@@ -100,8 +110,8 @@ class MaskConfig:
     # estimated from background pixels (normalised convolution, Gaussian sigma, grown over `iterations`
     # rounds by pixels with opacity below `reject`), or 255 ("fixed", the ideal monitor).
     opacity_screen: str = "estimated"
-    opacity_screen_sigma: float = 16.0
-    opacity_iterations: int = 4
+    opacity_screen_sigma: float = 8.0
+    opacity_iterations: int = 12
     opacity_reject: float = 0.05
     # A pixel is object when its (smoothed) opacity passes max(alpha_threshold, alpha_noise_factor x the
     # screen's robust opacity noise), or shows own light in the black frame at half that opacity.
@@ -113,9 +123,9 @@ class MaskConfig:
     void_min_alpha: float = 0.9
     # Steps 3/7: edges. Near an object's outline a pixel belongs to it when its opacity is at least this
     # fraction of the object's interior opacity nearby (anti-aliased and blurred edges: half coverage).
-    edge_fraction: float = 0.5
+    edge_fraction: float = 0.6
     edge_band: int = 3
-    edge_ring_start: int = 1
+    edge_ring_start: int = 2
     # Steps 4/7: regions smaller than this are noise, not objects (pixels at 480 x 480).
     min_object_area: int = 80
     # Instances: a contour takes the class of the placed object whose projected footprint it overlaps most;
@@ -152,6 +162,7 @@ class MaskConfig:
             min_object_area=max(4, int(round(self.min_object_area * area))),
             min_part_area=max(2, int(round(self.min_part_area * area))),
             footprint_margin=max(2, int(round(self.footprint_margin * s))),
+            envelope_window=max(16, int(round(self.envelope_window * s))),
             opacity_screen_sigma=max(4.0, self.opacity_screen_sigma * s),
             part_close_kernel=odd(self.part_close_kernel),
             parts={c: tuple(replace(r, grow_px=int(round(r.grow_px * s)),

@@ -132,27 +132,57 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     black_c = steps.close_channels(black, config.close_kernel)
     q = steps.quantise_colours(blue_c, config.clusters, rng, config.quantiser, config.kmeans_iterations,
                                config.kmeans_epsilon, config.histogram_bits)
-    hue = steps.hsv_segment(q, config.screen_hue, (0, 255), (0, 255))
+    # HSV of the K cluster colours only (the point of quantising): the screen's own median saturation and
+    # value are the pixel-weighted medians over the blue-hue clusters.
+    hsv_c = cv2.cvtColor(np.clip(np.rint(q.centres), 0, 255).astype(np.uint8)[None], cv2.COLOR_RGB2HSV)[0]
+    weight = np.bincount(q.labels.ravel(), minlength=len(q.centres))
+    lo, hi = config.screen_hue
+    blue_hue = (hsv_c[:, 0] >= lo) & (hsv_c[:, 0] <= hi) & (weight > 0)
     d = blue_c[..., 2].astype(np.float32) - black_c[..., 2].astype(np.float32)
-    if hue.any():
-        hsv_c = cv2.cvtColor(np.clip(np.rint(q.centres), 0, 255).astype(np.uint8)[None], cv2.COLOR_RGB2HSV)[0]
-        sat = np.median(hsv_c[:, 1][q.labels][hue])
-        val = np.median(hsv_c[:, 2][q.labels][hue])
+    if blue_hue.any():
+        sat = _weighted_median(hsv_c[blue_hue, 1], weight[blue_hue])
+        val = _weighted_median(hsv_c[blue_hue, 2], weight[blue_hue])
         screen = steps.hsv_segment(q, config.screen_hue, (int(config.screen_saturation_fraction * sat), 255),
                                    (int(config.screen_min_value_fraction * val), 255))
-        if screen.any():
-            screen &= d >= 0.5 * float(np.median(d[screen]))
+        # The pair must agree: a screen pixel's blue-minus-black is near the screen's own level around it
+        # (the upper envelope of the difference over a window wider than any object), so a faint film
+        # whose colour fell into a screen cluster is not taken for screen.
+        screen &= d >= config.envelope_fraction * _upper_envelope(d, config.envelope_window)
     else:
-        screen = hue
+        screen = np.zeros(d.shape, bool)
     if config.opacity_screen == "estimated":
-        background = cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool)
-        level = steps.screen_level(blue_c, black_c, background, config.opacity_screen_sigma,
-                                   iterations=config.opacity_iterations, reject=config.opacity_reject)
+        seed = cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool)
+        level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
+                                               iterations=config.opacity_iterations,
+                                               reject=config.opacity_reject, return_background=True)
     else:
         background, level = screen, 255.0
     alpha = steps.opacity(blue, black, level)
-    grown = cv2.GaussianBlur(steps.opacity(blue_c, black_c, level), (0, 0), 1.0) < config.opacity_reject
-    return blue_c, black_c, screen, alpha, grown | background
+    return blue_c, black_c, screen, alpha, background
+
+
+def _upper_envelope(d: np.ndarray, window: int, downsample: int = 8) -> np.ndarray:
+    """A smooth local maximum of ``d``: max filter of ``window`` px at 1/``downsample`` resolution, then a
+    Gaussian of half the window, resized back."""
+    h, w = d.shape
+    small = cv2.resize(d, (max(1, w // downsample), max(1, h // downsample)), interpolation=cv2.INTER_AREA)
+    k = max(3, (window // downsample) | 1)
+    env = cv2.dilate(small, np.ones((k, k), np.uint8))
+    env = cv2.GaussianBlur(env, (0, 0), max(1.0, k / 4), borderType=cv2.BORDER_REFLECT)
+    return cv2.resize(env, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    order = np.argsort(values)
+    cum = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
+def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    ys, xs = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    h, w = mask.shape
+    return (slice(max(0, ys[0] - margin), min(h, ys[-1] + margin + 1)),
+            slice(max(0, xs[0] - margin), min(w, xs[-1] + margin + 1)))
 
 
 def mask_pose(
@@ -174,15 +204,18 @@ def mask_pose(
     alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
     noise = _robust_sd(alpha_s[background]) if background.any() else 0.0
     threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
-    feet = [footprint(o, camera, cfg.footprint_margin) for o in placed]
-    any_foot = np.logical_or.reduce(feet) if feet else np.zeros((h, w), bool)
-    void = _void_region(alpha_s, any_foot, cfg)
+    # Footprints as one label image (placed objects do not overlap in training scenes; where two
+    # dilated footprints meet, the later one wins the few shared pixels).
+    feet = np.zeros((h, w), np.int32)
+    for i, o in enumerate(placed):
+        feet[footprint(o, camera, cfg.footprint_margin)] = i + 1
+    void = _void_region(alpha_s, feet > 0, cfg)
 
     # Steps 3-4: object candidates by opacity; steps 5-6: the black frame inside the non-screen pixels:
     # the object's own light above the screen's (black level, glare) confirms a faint region.
     candidate = (alpha_s >= threshold) & ~void
-    own_light = black_c.max(axis=2).astype(np.float32) - steps.background_light(black_c, background,
-                                                                                 cfg.opacity_screen_sigma)
+    light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma)
+    own_light = black_c.max(axis=2).astype(np.float32) - light_level
     masked = steps.apply_mask(own_light, ~screen & ~void)
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
     candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
@@ -193,35 +226,46 @@ def mask_pose(
     refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg)
     comp, n = steps.object_masks(refined, cfg.min_object_area)
 
-    # Instances and classes from the placed objects.
-    semantic = np.zeros((h, w), np.uint8)
-    instance = np.zeros((h, w), np.uint8)
+    # Instances and classes: each region goes to the placed object whose footprint it overlaps most.
+    pair = comp.astype(np.int64) * (len(placed) + 1) + feet
+    overlap = np.bincount(pair.ravel(), minlength=(n + 1) * (len(placed) + 1)).reshape(n + 1, len(placed) + 1)
+    sizes = overlap.sum(axis=1)  # pixels per region
+    overlap[:, 0] = 0  # outside every footprint
+    region_owner = np.where(overlap.max(axis=1) > 0, overlap.argmax(axis=1) - 1, -1)
+    region_owner[0] = -1
+    dropped = int((region_owner[1:] < 0).sum())
+    sem_of = np.zeros(n + 1, np.uint8)
+    inst_of = np.zeros(n + 1, np.uint8)
+    for r in range(1, n + 1):
+        if region_owner[r] >= 0:
+            sem_of[r] = placed[region_owner[r]].class_id
+            inst_of[r] = placed[region_owner[r]].instance
+    semantic = np.where(void, L.VOID, L.TABLE).astype(np.uint8)
+    obj_sem = sem_of[comp]
+    semantic = np.where(obj_sem > 0, obj_sem, semantic)
+    instance = inst_of[comp]
     part = np.zeros((h, w), np.uint8)
-    semantic[~void] = L.TABLE
-    owner: dict[int, np.ndarray] = {}
-    dropped = 0
-    for region in range(1, n + 1):
-        m = comp == region
-        overlaps = [int((m & f).sum()) for f in feet]
-        if not overlaps or max(overlaps) == 0:
-            dropped += 1
-            continue
-        k = int(np.argmax(overlaps))
-        owner[k] = owner.get(k, np.zeros((h, w), bool)) | m
     instances = []
-    light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma)
-    hsv_own = cv2.cvtColor(steps.own_colour(black, alpha, light_level), cv2.COLOR_RGB2HSV)
-    for k in sorted(owner, key=lambda i: placed[i].instance):
-        m = owner[k]
+    owners = sorted({int(k) for k in region_owner[1:] if k >= 0}, key=lambda i: placed[i].instance)
+    for k in owners:
         obj = placed[k]
-        semantic[m] = obj.class_id
-        instance[m] = obj.instance
+        regions = np.flatnonzero(region_owner == k)
         ranges = cfg.parts.get(L.SEMANTIC_CLASSES[obj.class_id])
         if ranges:
-            part[m] = part_labels(hsv_own, alpha_s, m, ranges, cfg, pixels_per_mm(obj, camera))[m]
-        instances.append(Instance(obj.instance, obj.class_id, int(m.sum()), k))
+            # Step 8 on the object's bounding box only.
+            m_full = np.isin(comp, regions)
+            ys, xs = _bbox(m_full, 4)
+            m = m_full[ys, xs]
+            hsv_own = cv2.cvtColor(steps.own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
+                                   cv2.COLOR_RGB2HSV)
+            ppmm = pixels_per_mm(obj, camera)
+            anchors = {r.part: anchor_disc(obj, camera, r.anchor_m, r.anchor_radius_mm * ppmm, (ys, xs))
+                       for r in ranges if r.anchor_m is not None}
+            sub = part_labels(hsv_own, alpha_s[ys, xs], m, ranges, cfg, ppmm, anchors)
+            part[ys, xs][m] = sub[m]
+        instances.append(Instance(obj.instance, obj.class_id, int(sizes[regions].sum()), k))
 
-    objects = semantic >= L.THING_IDS[0]
+    objects = obj_sem > 0
     near = cv2.dilate(objects.astype(np.uint8), _disc(1)).astype(bool)
     matte = np.where(near, alpha, 0.0).astype(np.float32)
     return PoseMasks(L.LabelMap(semantic, instance, part), matte, instances, dropped)
@@ -258,12 +302,27 @@ def pixels_per_mm(obj: PlacedObject, camera: Camera) -> float:
     return float(camera.K[0, 0] / (1000.0 * p[2])) if p[2] > 1e-6 else 0.0
 
 
+def anchor_disc(obj: PlacedObject, camera: Camera, point_m, radius_px: float, crop) -> np.ndarray:
+    """Bool mask (of the ``crop`` window) of a disc around an object-frame point, projected."""
+    w, x, y, z = obj.quat_wxyz / np.linalg.norm(obj.quat_wxyz)
+    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    uv, front = camera.project((rot @ np.asarray(point_m, float) + obj.position)[None])
+    ys, xs = crop
+    out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
+    if front[0]:
+        centre = (int(round(uv[0, 0] - xs.start)), int(round(uv[0, 1] - ys.start)))
+        cv2.circle(out, centre, max(1, int(round(radius_px))), 1, -1)
+    return out.astype(bool)
+
+
 def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges, cfg: MaskConfig,
-                px_per_mm: float = 0.0) -> np.ndarray:
+                px_per_mm: float = 0.0, anchors: dict | None = None) -> np.ndarray:
     """Step 8 for one object: part ids inside ``mask`` (see :func:`monitorgen.mask.steps.part_regions`)."""
     ids = {r.part: L.part_id(r.part) for r in ranges}
     return steps.part_regions(hsv_own, alpha, mask, ranges, ids, cfg.min_part_area, cfg.part_close_kernel,
-                              px_per_mm)
+                              px_per_mm, anchors)
 
 
 def _convex_region(mask: np.ndarray) -> np.ndarray:

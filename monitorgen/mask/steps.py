@@ -73,8 +73,8 @@ def kmeans_plus_plus(samples: np.ndarray, clusters: int, rng: np.random.Generato
 
 
 def _initial_centres(pixels: np.ndarray, clusters: int, rng: np.random.Generator, sample: int = 4096):
-    idx = rng.choice(len(pixels), size=min(sample, len(pixels)), replace=False)
-    return kmeans_plus_plus(pixels[idx], clusters, rng)
+    idx = rng.integers(0, len(pixels), size=min(sample, len(pixels)))
+    return kmeans_plus_plus(pixels[idx].astype(np.float64), clusters, rng)
 
 
 def _nearest(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -123,10 +123,17 @@ def quantise_histogram(
     counts = np.bincount(code, minlength=1 << (3 * bits))
     occupied = np.flatnonzero(counts)
     w = counts[occupied].astype(np.float64)
-    sums = np.stack([np.bincount(code, weights=flat[:, c], minlength=counts.size)[occupied] for c in range(3)], 1)
-    points = sums / w[:, None]
+    # Mean colour of each bin from a 2 x 2-strided sample (a quarter of the pixels; bins it misses take
+    # their centre): the statistics move by a fraction of a level, the labels still cover every pixel.
+    sample = image[::2, ::2].reshape(-1, 3)
+    scode = code.reshape(image.shape[:2])[::2, ::2].ravel()
+    scount = np.bincount(scode, minlength=counts.size)[occupied]
+    sums = np.stack([np.bincount(scode, weights=sample[:, c], minlength=counts.size)[occupied] for c in range(3)], 1)
+    centre = (np.stack([(occupied >> (2 * bits)) & ((1 << bits) - 1), (occupied >> bits) & ((1 << bits) - 1),
+                        occupied & ((1 << bits) - 1)], 1) << shift) + (1 << shift) / 2.0
+    points = np.where(scount[:, None] > 0, sums / np.maximum(scount, 1)[:, None], centre)
     # Same seeding as quantise_kmeans: the sample is drawn from the pixels, not from the bins.
-    centres = _initial_centres(flat.astype(np.float32), clusters, rng)
+    centres = _initial_centres(flat, clusters, rng)
     for _ in range(iterations):
         assign = _nearest(points, centres)
         new = centres.copy()
@@ -268,17 +275,19 @@ def largest_region(mask: np.ndarray) -> np.ndarray:
 
 def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: np.ndarray,
                        min_area: int = 0, reach: int = 3, key: np.ndarray | None = None,
-                       key_min_pixels: int = 0) -> np.ndarray:
-    """Among the regions of ``candidates`` that reach the outline of ``object_mask``, the one of highest
-    mean opacity; none when no region reaches it (the seal is out of frame). The image border is no
-    outline: a chamber cut by the frame does not reach the object's outline there."""
+                       key_min_pixels: int = 0, anchor: np.ndarray | None = None) -> np.ndarray:
+    """Among the regions of ``candidates`` that reach the outline of ``object_mask`` (and hold at least
+    ``key_min_pixels`` of the ``key`` colour when given), the one of highest mean opacity; none when no
+    region qualifies (the seal is out of frame)."""
     n, comp, stats, _ = cv2.connectedComponentsWithStats(candidates.astype(np.uint8), connectivity=8)
     if n <= 1:
         return np.zeros(candidates.shape, bool)
     o8 = object_mask.astype(np.uint8)
     # Eroding with the border replicated keeps pixels at the frame's edge inside, so only the object's
-    # own outline remains.
-    outline = o8 - cv2.erode(o8, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    # own outline remains. With a colour key (the cap) the frame's edge counts too: a seal cut by the
+    # frame still shows its cap, a chamber cut by it never does.
+    border = cv2.BORDER_CONSTANT if key is not None else cv2.BORDER_REPLICATE
+    outline = o8 - cv2.erode(o8, np.ones((3, 3), np.uint8), borderType=border, borderValue=0)
     # The object's outermost pixels are partly covered (anti-aliasing, blur), so an opaque part "reaches"
     # the outline when it comes within ``reach`` pixels of it.
     outline = cv2.dilate(outline, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)).astype(bool) & object_mask
@@ -288,7 +297,10 @@ def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: n
     touches = np.bincount(comp[outline], minlength=n)[1:] > 0
     pool = (area >= min_area) & touches
     if key is not None:
-        pool &= np.bincount(comp[key], minlength=n)[1:] >= max(1, key_min_pixels)
+        keyed = pool & (np.bincount(comp[key], minlength=n)[1:] >= max(1, key_min_pixels))
+        if not keyed.any() and anchor is not None:  # no key in view: the region at the part's place
+            keyed = pool & (np.bincount(comp[anchor], minlength=n)[1:] > 0)
+        pool = keyed
     if not pool.any():
         return np.zeros(candidates.shape, bool)
     return comp == ids[pool][int(np.argmax(mean[pool]))]
@@ -337,12 +349,14 @@ def part_regions(
     min_area: int = 0,
     close_kernel: int = 1,
     px_per_mm: float = 0.0,
+    anchors: dict[str, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Step 8: the part id of each pixel of one object, by the class's colour/opacity ranges.
 
     ``hsv`` is the object's own colour (HSV, background removed), ``alpha`` its opacity, ``ranges`` the
     class's :class:`~monitorgen.mask.config.PartRange` list in priority order (see there): each range's
-    region is taken from the pixels no earlier range took; the last range takes the rest.
+    region is taken from the pixels no earlier range took; the last range takes the rest. ``anchors``: per
+    part name, a bool mask of where the placed object's model has that part (see ``anchor_m``).
     Returns an H x W uint8 part-id map (0 outside the object).
     """
     out = np.zeros(object_mask.shape, np.uint8)
@@ -361,7 +375,9 @@ def part_regions(
             key = None
             if r.key_hue is not None:
                 key = in_hsv_range(hsv, r.key_hue, r.key_saturation, (0, 255)) & object_mask
-            hit = most_opaque_region(hit, alpha, object_mask, min_area, key=key, key_min_pixels=r.key_min_pixels)
+            anchor = (anchors or {}).get(r.part)
+            hit = most_opaque_region(hit, alpha, object_mask, min_area, key=key, key_min_pixels=r.key_min_pixels,
+                                     anchor=anchor)
         elif r.single:
             hit = largest_region(hit)
             if hit.sum() < min_area:
@@ -401,31 +417,51 @@ def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, down
 
 
 def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
-                 downsample: int = 4, iterations: int = 0, reject: float = 0.05) -> np.ndarray:
+                 downsample: int = 4, iterations: int = 0, reject: float = 0.05,
+                 return_background: bool = False):
     """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
 
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
     pixels fills the object regions from the screen around them and follows a smooth brightness gradient
     or glare. Computed at 1/``downsample`` resolution (the field is smooth), then resized back.
 
-    ``iterations`` > 0 grows the background: pixels whose opacity against the current level is below
+    ``iterations`` > 0 grows the background: cells whose opacity against the current level is below
     ``reject`` join it and the level is fitted again. A glare spot washes the blue frame's colour out of
     the screen's HSV range, but its level falls smoothly, so it joins ring by ring; an object's edge is a
-    step in opacity and never does.
+    step in opacity and never does. With ``return_background`` also returns the grown background mask.
     """
     d = blue[..., 2].astype(np.float32) - black[..., 2].astype(np.float32)
     m = background.astype(np.float32)
+    h, w = d.shape
     if m.sum() < 16:  # no screen visible: the ideal monitor
-        return np.full(d.shape, 255.0, np.float32)
-    level = np.maximum(_normalised_blur(d, m, sigma, downsample), 1.0)
+        level = np.full(d.shape, 255.0, np.float32)
+        return (level, background.copy()) if return_background else level
+    small = (max(1, w // downsample), max(1, h // downsample))
+    d_s = cv2.resize(d, small, interpolation=cv2.INTER_AREA)
+    dm_s = cv2.resize(d * m, small, interpolation=cv2.INTER_AREA)
+    m_s = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
+    s = max(1.0, sigma / downsample)
+    fallback = float(np.median(d[background][:: max(1, int(m.sum()) // 20000)]))
+
+    def fit() -> np.ndarray:
+        num = cv2.GaussianBlur(dm_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+        den = cv2.GaussianBlur(m_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+        return np.maximum(np.where(den > 1e-4, num / np.maximum(den, 1e-6), fallback), 1.0).astype(np.float32)
+
+    level_s = fit()
+    grown = np.zeros(d_s.shape, bool)
     for _ in range(iterations):
-        a = cv2.GaussianBlur(1.0 - d / level, (0, 0), 1.0)
-        grown = np.maximum(m, (a < reject).astype(np.float32))
-        if np.array_equal(grown, m):
+        new = (1.0 - d_s / level_s < reject) & (m_s < 0.999) & ~grown
+        if not new.any():
             break
-        m = grown
-        level = np.maximum(_normalised_blur(d, m, sigma, downsample), 1.0)
-    return level
+        grown |= new
+        dm_s[new], m_s[new] = d_s[new], 1.0
+        level_s = fit()
+    level = cv2.resize(level_s, (w, h), interpolation=cv2.INTER_LINEAR)
+    if not return_background:
+        return level
+    up = cv2.resize(grown.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
+    return level, background | up
 
 
 def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
