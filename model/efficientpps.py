@@ -52,6 +52,8 @@ from torch import nn
 from torchvision.models.detection.image_list import ImageList
 from torchvision.models.detection.roi_heads import paste_masks_in_image
 
+from monitorgen.labels import THING_IDS
+
 from .backbone import Backbone
 from .config import EfficientPPSConfig, check_fusion
 from .fpn import TwoWayFPN
@@ -152,6 +154,9 @@ class EfficientPPS(nn.Module):
                 raise ValueError(f"a target needs {key!r} (see model.efficientpps)")
         if tuple(t["semantic"].shape) != tuple(old) or tuple(t["part"].shape) != tuple(old):
             raise ValueError(f"target maps must match the image size {tuple(old)}, got {tuple(t['semantic'].shape)}")
+        bad = [int(v) for v in t["labels"].flatten() if int(v) not in THING_IDS]
+        if bad:
+            raise ValueError(f"instance labels must be thing ids {THING_IDS}, got {sorted(set(bad))}")
         sy, sx = new[0] / old[0], new[1] / old[1]
         boxes = t["boxes"].to(torch.float32).reshape(-1, 4) * torch.tensor([sx, sy, sx, sy], device=t["boxes"].device)
         masks = t["masks"].to(torch.uint8).reshape(-1, *old)

@@ -42,6 +42,13 @@ def image_tensor(image: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
 
 
+def predict_image(net: torch.nn.Module, image: np.ndarray, fusion: str | None = None) -> tuple[LabelMap, dict[str, torch.Tensor]]:
+    """One RGB uint8 image through an eval-mode network: its label map and the raw output dict."""
+    with torch.inference_mode():
+        (output,) = net([image_tensor(image)], fusion=fusion)
+    return to_label_map(output), output
+
+
 def overlay_sheet(image: np.ndarray, label_map: LabelMap, output: dict[str, torch.Tensor] | None = None) -> np.ndarray:
     """Image, semantic, instance and part overlays side by side; kept instances' boxes drawn on the instance tile."""
     instance_tile = overlay(image, label_map, "instance")
@@ -90,9 +97,7 @@ def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
         iterator = tqdm(config.images, desc="predict", unit="image", file=sys.stderr)
     for path in iterator:
         image = read_image(path)
-        with torch.inference_mode():
-            (output,) = net([image_tensor(image)], fusion=config.fusion)
-        label_map = to_label_map(output)
+        label_map, output = predict_image(net, image, config.fusion)
         target = config.out / f"{path.stem}.png"
         label_map.write(target)
         if config.overlays:

@@ -154,3 +154,11 @@ def test_bad_calls_are_clear_errors():
         net([torch.rand(3, 32, 32)], fusion="M_Q")
     with pytest.raises(ValueError, match="backbone"):
         EfficientPPS(backbone="resnet50", pretrained=False)
+
+
+def test_targets_with_stuff_labels_are_rejected():
+    net = _tiny().train()
+    images, targets = _batch()
+    targets[0]["labels"] = torch.tensor([labels.TABLE] * len(targets[0]["labels"]))
+    with pytest.raises(ValueError, match="thing ids"):
+        net(images, targets)
