@@ -66,7 +66,7 @@ def _default_parts() -> dict[str, tuple[PartRange, ...]]:
                       key_saturation=(90, 255), key_min_pixels=12, anchor_m=(0.085, 0.0, 0.006),
                       anchor_radius_mm=18.0, grow_px=3, fill_holes=True),
             # The chamber's foil is 2.5-3 mm wider than its fluid on every side (scene model).
-            PartRange("transfusion_bag_center", hue=(4, 30), saturation=(30, 255), value=(40, 255),
+            PartRange("transfusion_bag_center", hue=(4, 30), saturation=(60, 255), value=(40, 255),
                       grow_alpha=0.2, grow_mm=2.25, fill_holes=True),
             PartRange("transfusion_bag_other"),
         ),
