@@ -94,7 +94,9 @@ def footprint(obj: PlacedObject, camera: Camera, margin: int) -> np.ndarray:
     hull = cv2.convexHull(np.rint(uv[front]).astype(np.int32))
     cv2.fillConvexPoly(out, hull, 1)
     if margin > 0:
-        out = cv2.dilate(out, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
+        # A thick outline with round joins adds a disc of radius margin along the hull: the dilation by a
+        # disc, drawn instead of computed.
+        cv2.polylines(out, [hull], True, 1, thickness=2 * margin + 1)
     return out.astype(bool)
 
 
@@ -215,7 +217,7 @@ def mask_pose(
     # the object's own light above the screen's (black level, glare) confirms a faint region.
     candidate = (alpha_s >= threshold) & ~void
     light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma)
-    own_light = black_c.max(axis=2).astype(np.float32) - light_level
+    own_light = steps.channel_max(black_c).astype(np.float32) - light_level
     masked = steps.apply_mask(own_light, ~screen & ~void)
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
     candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
@@ -357,9 +359,11 @@ def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.
 
     An anti-aliased (or blurred) edge of an object of opacity ``a`` ramps from 0 to ``a``; a rasteriser
     counts a pixel as covered when its centre is, i.e. at coverage 1/2, opacity ``a / 2``. The level ``a``
-    near each edge pixel is the mean opacity of the object's pixels 2..band+1 px inside its outline, nearby
-    (normalised convolution with a Gaussian of ``band`` px), so a bright chamber further in does not
-    raise the threshold for a faint rim.
+    near each edge pixel is the mean opacity of the object's pixels ``edge_ring_start`` ..
+    ``edge_ring_start + band`` px inside its outline, nearby (normalised convolution with a Gaussian of
+    ``band`` px), so a bright chamber further in does not raise the threshold for a faint rim. That ring
+    still holds some partly covered pixels and reads low, hence ``edge_fraction`` 0.6 rather than 0.5
+    (measured on captures against ground truth, see docs/mask.md).
     """
     band = cfg.edge_band
     if band <= 0:

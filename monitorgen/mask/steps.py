@@ -118,8 +118,8 @@ def quantise_histogram(
     """
     shift = 8 - bits
     flat = image.reshape(-1, 3)
-    q = (flat >> shift).astype(np.int32)
-    code = (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
+    r, g, b = cv2.split(image >> shift if shift else image)
+    code = ((r.astype(np.int32) << (2 * bits)) | (g.astype(np.int32) << bits) | b).ravel()
     counts = np.bincount(code, minlength=1 << (3 * bits))
     occupied = np.flatnonzero(counts)
     w = counts[occupied].astype(np.float64)
@@ -468,8 +468,14 @@ def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 1
                      downsample: int = 4) -> np.ndarray:
     """The black frame's own light (black level, glare) at every pixel (max over channels), filled in
     under the objects from the ``background`` pixels around them (normalised convolution)."""
-    v = black.max(axis=2).astype(np.float32)
-    return _normalised_blur(v, background.astype(np.float32), sigma, downsample)
+    return _normalised_blur(channel_max(black).astype(np.float32), background.astype(np.float32), sigma, downsample)
+
+
+def channel_max(image: np.ndarray) -> np.ndarray:
+    """Per-pixel maximum over the colour channels (``cv2.max`` of the split planes: numpy's
+    ``max(axis=2)`` over an interleaved array is several times slower)."""
+    r, g, b = cv2.split(image)
+    return cv2.max(cv2.max(r, g), b)
 
 
 def opacity(blue: np.ndarray, black: np.ndarray, level: np.ndarray | float = 255.0) -> np.ndarray:
