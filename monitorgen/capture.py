@@ -136,15 +136,11 @@ class PoseRenderer:
         from .textures import texture_source
         from .viewpoints import ViewpointSampler
 
-        if cfg.scene.arm != "own":
-            raise MonitorgenError(
-                "arm 'menagerie' is not available in this build: use the default arm (--arm own)"
-            )
         self.cfg = cfg
         th, tw = cfg.scene.texture_size
         self.textures = texture_source(cfg.texture_dir, max(th, tw))
         self.scene = build_scene(
-            SceneDescription(pool=default_pool(), texture_size=(th, tw), image_size=cfg.size)
+            SceneDescription(pool=default_pool(), arm=cfg.scene.arm, texture_size=(th, tw), image_size=cfg.size)
         )
         self.data = self.scene.make_data()
         self.renderer = SceneRenderer(self.scene, cfg.size, cfg.size, shadows=cfg.scene.shadows)

@@ -59,8 +59,10 @@ def main() -> None:
 @click.option("--no-shadows", is_flag=True, help="Skip the shadow pass (about 3x faster RGB).")
 @click.option("--workers", type=int, default=1, show_default=True,
               help="Capture processes, one render thread each (same bytes for any number).")
+@click.option("--arm", type=click.Choice(["own", "menagerie"]), default="own", show_default=True,
+              help="The project's UR5e-dimension arm, or MuJoCo Menagerie's UR5e (mujoco-menagerie package).")
 def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, objects, distance, elevation, azimuth,
-            no_shadows, workers):
+            no_shadows, workers, arm):
     """Render blue, black and textured frames with exact ground truth from a robot flange camera."""
     from .capture import run_capture
     from .config import CaptureConfig, SceneConfig, ViewpointConfig
@@ -68,7 +70,7 @@ def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, objec
 
     cfg = CaptureConfig(
         out=out, poses=poses, textures=textures, size=size, seed=seed, texture_dir=texture_dir,
-        scene=SceneConfig(objects=tuple(objects), overlap=overlap, shadows=not no_shadows),
+        scene=SceneConfig(objects=tuple(objects), overlap=overlap, shadows=not no_shadows, arm=arm),
         viewpoints=ViewpointConfig(distance=tuple(distance), elevation=tuple(elevation), azimuth=tuple(azimuth)),
         realism=RealismConfig(enabled=not clean), workers=workers,
     )

@@ -88,7 +88,8 @@ class SceneConfig:
     texture_size: tuple[int, int] = (288, 512)
     """Screen texture (height, width), 16:9 like the panel; textures are centre-cropped to it, not stretched."""
     arm: str = "own"
-    """``own``: the project's UR5e-dimension arm (no download); ``menagerie``: not available yet."""
+    """``own``: the project's UR5e-dimension arm (no download); ``menagerie``: MuJoCo Menagerie's UR5e via the
+    ``mujoco-menagerie`` package (downloaded once; a one-line error where it cannot be)."""
     shadows: bool = True
     """Shadow-mapped key light (the 2048 px shadow map is set in scenes/cell.xml, 4x multisampling too)."""
 

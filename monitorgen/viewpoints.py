@@ -23,9 +23,10 @@ from .config import ViewpointConfig
 from .errors import MonitorgenError
 from .scene.builder import ARM_GROUP, CAMERA_SITE, BuiltScene
 
-# Joint angles that hold the camera roughly above the screen looking down: the IK's starting point.
-# (shoulder pan turns the arm, which lies along -x at q = 0, towards +y; the wrist points the tool down.)
-HOME = np.array([-np.pi / 2, -1.9, 1.9, -1.57, -1.57, 0.0])
+from .scene.arms import OWN_ARM
+
+HOME = np.array(OWN_ARM.home)
+"""The default arm's home: the camera roughly above the screen looking down (each scene has ``arm_home``)."""
 
 
 def cap_position(centre: np.ndarray, distance: float, elevation: float, azimuth: float) -> np.ndarray:
@@ -109,7 +110,7 @@ class Viewpoint:
 
 class FlangeCameraIK:
     """Differential IK with mink: a frame task on the flange camera's site, a light posture task towards
-    :data:`HOME` (keeps the elbow up and the solution unique), joint limits as QP constraints (daqp).
+    the arm's home (keeps the elbow up and the solution unique), joint limits as QP constraints (daqp).
 
     Each step solves  min ||J dq - e||^2_W + posture  subject to the limits, and integrates dq; the
     pose error ``e`` shrinks geometrically, so ~30-60 steps reach sub-millimetre error when reachable.
@@ -123,7 +124,7 @@ class FlangeCameraIK:
         self.posture = mink.PostureTask(scene.model, cost=1e-3)
         self.limits = [mink.ConfigurationLimit(scene.model)]
         self._q_home = np.zeros(scene.model.nq)
-        self._q_home[scene.arm_qpos_adr] = HOME
+        self._q_home[scene.arm_qpos_adr] = scene.arm_home
         self.posture.set_target(self._q_home)
 
     def solve(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray | None:

@@ -135,3 +135,27 @@ def test_texture_size_and_offscreen_buffer_follow_the_description():
     assert scene.screen.texture_shape == (90, 160, 3)
     assert scene.model.vis.global_.offwidth >= 1000 and scene.model.vis.global_.offheight >= 1000
     assert scene.screen.half_size == pytest.approx([0.354, 0.199])
+
+
+def test_menagerie_arm_builds_or_fails_with_one_line():
+    """Menagerie's UR5e where its package can fetch it; otherwise a one-line error naming what is missing."""
+    from monitorgen.errors import MonitorgenError
+    from monitorgen.scene.arms import MENAGERIE_UR5E
+
+    try:
+        scene = build_scene(SceneDescription(pool=default_pool()[:1], arm="menagerie"))
+    except MonitorgenError as e:
+        message = str(e)
+        assert "\n" not in message
+        assert "mujoco-menagerie" in message or "Menagerie UR5e unavailable" in message
+        return
+    # Built: the flange camera exists, the arm's visual geoms are labelled arm, its home is the keyframe.
+    assert scene.camera_id >= 0 and scene.labels.arm.sum() > 5
+    np.testing.assert_allclose(scene.arm_home, MENAGERIE_UR5E.home)
+
+
+def test_unknown_arm_is_refused():
+    from monitorgen.errors import MonitorgenError
+
+    with pytest.raises(MonitorgenError, match="unknown arm"):
+        build_scene(SceneDescription(pool=default_pool()[:1], arm="kuka"))

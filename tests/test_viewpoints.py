@@ -12,7 +12,7 @@ from monitorgen.errors import MonitorgenError
 from monitorgen.render import SceneRenderer
 from monitorgen.scene import SceneDescription, default_pool
 from monitorgen.scene.builder import build_scene
-from monitorgen.viewpoints import HOME, ViewpointSampler, cap_position, frame_on_screen, look_at, pixel_rays
+from monitorgen.viewpoints import ViewpointSampler, cap_position, frame_on_screen, look_at, pixel_rays
 
 SIZE = 64
 
@@ -102,7 +102,8 @@ def test_arm_in_frame_agrees_with_a_segmentation_render(scene, sampler):
     renderer = SceneRenderer(scene, SIZE, SIZE)
     data = scene.make_data()
     rng = np.random.default_rng(2)
-    configurations = [HOME, HOME + [0, 0, 0, 1.2, 0, 0], HOME + [0, 0, 0, 1.8, 0.6, 0]]
+    home = scene.arm_home
+    configurations = [home, home + [0, 0, 0, 1.2, 0, 0], home + [0, 0, 0, 1.8, 0.6, 0]]
     configurations += [rng.uniform(-3, 0.5, size=6) for _ in range(5)]
     seen = []
     for q in configurations:

@@ -4,9 +4,10 @@ Owns the compiled model's layout and the lookup tables the capture needs (which 
 object slot, part; which are films; which belong to the arm). Must not render: no GL here.
 
 Layout: the static cell (``scenes/cell.xml``: table, flat monitor with the emissive textured screen, lights),
-the arm (``scenes/arm_ur5e_dh.xml``) attached at ``arm_base``, and one mocap body per pool object, parked
+the arm (``scenes/arm_ur5e_dh.xml``, or Menagerie's UR5e, see :mod:`.arms`) attached at ``arm_base``, and one mocap body per pool object, parked
 under the table (z = -0.5) until a pose places it. Geom groups: 0 cell, 1 arm, 2 object geoms, 3 object
-films, so a render can hide the films by switching group 3 off.
+films (5: an imported arm's collision geoms, never drawn), so a render can hide the films by switching
+group 3 off.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..errors import MonitorgenError
 from ..labels import NO_PART, TABLE, VOID
+from .arms import ArmModel, arm_model, load_arm_spec
 from .description import ObjectAsset, Placement, SceneDescription
 
 CELL_GROUP, ARM_GROUP, OBJECT_GROUP, FILM_GROUP = 0, 1, 2, 3
@@ -25,7 +27,8 @@ PARK_Z = -0.5
 ARM_PREFIX = "arm/"
 CAMERA_NAME = ARM_PREFIX + "flange_camera"
 CAMERA_SITE = ARM_PREFIX + "flange_camera_site"
-ARM_JOINTS = tuple(ARM_PREFIX + j for j in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"))
+HIDDEN_GROUP = 5  # collision-only geoms of an imported arm: never drawn
+LENS_OFFSET = 0.04  # the camera sits this far out along the tool axis from the flange
 
 _KINDS = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -78,6 +81,8 @@ class BuiltScene:
     camera_id: int
     arm_qpos_adr: np.ndarray
     slot_mocap: np.ndarray
+    arm_home: np.ndarray
+    """The arm's home joint angles (camera above the screen, looking down): the IK's starting point."""
 
     @property
     def pool(self) -> tuple[ObjectAsset, ...]:
@@ -119,6 +124,7 @@ def _add_object(spec: mujoco.MjSpec, slot: int, asset: ObjectAsset) -> None:
 
 def build_scene(description: SceneDescription) -> BuiltScene:
     """Compile the cell, the arm and the object pool into one model."""
+    arm_info = arm_model(description.arm)
     for path in (description.cell_xml, description.arm_xml):
         if not path.is_file():
             raise MonitorgenError(f"{path}: scene file not found")
@@ -130,16 +136,39 @@ def build_scene(description: SceneDescription) -> BuiltScene:
     spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, side)
     spec.visual.global_.offheight = max(spec.visual.global_.offheight, side)
 
-    arm = mujoco.MjSpec.from_file(str(description.arm_xml))
+    arm = load_arm_spec(arm_info, description.arm_xml)
     frame = spec.worldbody.add_frame(pos=list(description.arm_base))
     spec.attach(arm, prefix=ARM_PREFIX, frame=frame)
+    if not arm_info.has_camera:
+        _add_flange_camera(spec, arm_info)
     for slot, asset in enumerate(description.pool):
         _add_object(spec, slot, asset)
     model = spec.compile()
-    return _index(description, model)
+    return _index(description, model, arm_info)
 
 
-def _index(description: SceneDescription, model: mujoco.MjModel) -> BuiltScene:
+def _add_flange_camera(spec: mujoco.MjSpec, arm: ArmModel) -> None:
+    """Give an imported arm the flange camera (and its IK site) and draw only its visual geoms, as group 1.
+
+    The camera looks along the tool axis (+z of the flange frame): a MuJoCo camera looks along its own
+    -z, so its frame is the flange frame turned half a turn about x, moved out by :data:`LENS_OFFSET`.
+    """
+    body = spec.body(ARM_PREFIX + arm.flange_body)
+    flange_rot = np.zeros(9)
+    mujoco.mju_quat2Mat(flange_rot, np.array(arm.flange_quat))
+    pos = np.array(arm.flange_pos) + flange_rot.reshape(3, 3) @ np.array([0.0, 0.0, LENS_OFFSET])
+    quat = np.zeros(4)
+    mujoco.mju_mulQuat(quat, np.array(arm.flange_quat), np.array([0.0, 1.0, 0.0, 0.0]))
+    body.add_camera(name=CAMERA_NAME, pos=list(pos), quat=list(quat), fovy=42.0)
+    body.add_site(name=CAMERA_SITE, pos=list(pos), quat=list(quat), size=[0.005, 0.005, 0.005], group=5)
+    base = spec.body(ARM_PREFIX + arm.base_body)
+    for geom in base.find_all(mujoco.mjtObj.mjOBJ_GEOM):
+        visual = geom.contype == 0 and geom.conaffinity == 0
+        geom.group = ARM_GROUP if visual else HIDDEN_GROUP
+        geom.contype, geom.conaffinity = 0, 0
+
+
+def _index(description: SceneDescription, model: mujoco.MjModel, arm_info: ArmModel) -> BuiltScene:
     def oid(kind: mujoco.mjtObj, name: str) -> int:
         i = mujoco.mj_name2id(model, kind, name)
         if i < 0:
@@ -174,13 +203,13 @@ def _index(description: SceneDescription, model: mujoco.MjModel) -> BuiltScene:
         for g in asset.geoms:
             gid = oid(mujoco.mjtObj.mjOBJ_GEOM, f"obj{s}/{g.name}") + 1
             semantic[gid], slot[gid], part[gid], film[gid] = asset.class_id, s, g.part, g.film
-    arm_root = oid(mujoco.mjtObj.mjOBJ_BODY, ARM_PREFIX + "arm_base")
+    arm_root = oid(mujoco.mjtObj.mjOBJ_BODY, ARM_PREFIX + arm_info.base_body)
     for g in range(model.ngeom):
         b = int(model.geom_bodyid[g])
         while b not in (0, arm_root):
             b = int(model.body_parentid[b])
         arm[g + 1] = b == arm_root
-    qpos_adr = np.array([model.jnt_qposadr[oid(mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ARM_JOINTS])
+    qpos_adr = np.array([model.jnt_qposadr[oid(mujoco.mjtObj.mjOBJ_JOINT, ARM_PREFIX + j)] for j in arm_info.joints])
     return BuiltScene(
         description=description,
         model=model,
@@ -189,4 +218,5 @@ def _index(description: SceneDescription, model: mujoco.MjModel) -> BuiltScene:
         camera_id=oid(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME),
         arm_qpos_adr=qpos_adr,
         slot_mocap=slot_mocap,
+        arm_home=np.array(arm_info.home, float),
     )

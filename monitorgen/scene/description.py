@@ -150,6 +150,8 @@ class SceneDescription:
     pool: tuple[ObjectAsset, ...]
     cell_xml: Path = field(default_factory=lambda: SCENES_DIR / "cell.xml")
     arm_xml: Path = field(default_factory=lambda: SCENES_DIR / "arm_ur5e_dh.xml")
+    arm: str = "own"
+    """``own`` (``arm_xml``) or ``menagerie`` (MuJoCo Menagerie's UR5e, see :mod:`.arms`)."""
     arm_base: tuple[float, float, float] = (0.0, -0.42, 0.0)
     texture_size: tuple[int, int] = (288, 512)
     """Screen texture (height, width) in pixels; 16:9 like the panel."""
