@@ -68,7 +68,7 @@ class SceneRenderer:
                 opt.geomgroup[group] = 1
             opt.sitegroup[:] = 0
             self._options[hide_films] = opt
-        self._texture_size = scene.screen.texture_shape[0] * scene.screen.texture_shape[1] * scene.screen.texture_shape[2]
+        self._texture_size = int(np.prod(scene.screen.texture_shape))
         self.reference_light = self._calibrate()
         """Ambient + diffuse light on the lit screen centre (see :meth:`set_screen_emission`)."""
 

@@ -66,10 +66,11 @@ def pixel_rays(rotation: np.ndarray, fovy_deg: float, height: int, width: int, s
     v, u = np.meshgrid(rows, cols, indexing="ij")
     border = (v == 0) | (v == height - 1) | (u == 0) | (u == width - 1)
     grid = np.stack([u.ravel(), v.ravel()], axis=1)
-    edge = np.concatenate(
-        [np.stack([np.arange(width), np.zeros(width)], 1), np.stack([np.arange(width), np.full(width, height - 1)], 1),
-         np.stack([np.zeros(height), np.arange(height)], 1), np.stack([np.full(height, width - 1), np.arange(height)], 1)]
-    )
+    xs, ys = np.arange(width), np.arange(height)
+    edge = np.concatenate([
+        np.stack([xs, np.zeros(width)], 1), np.stack([xs, np.full(width, height - 1)], 1),
+        np.stack([np.zeros(height), ys], 1), np.stack([np.full(height, width - 1), ys], 1),
+    ])
     pix = np.concatenate([grid[~border.ravel()], edge]).astype(float)
     # MuJoCo camera frame: x right, y up, looking along -z; pixel rows grow downwards.
     local = np.stack([pix[:, 0] - (width - 1) / 2, -(pix[:, 1] - (height - 1) / 2), -np.full(len(pix), f)], 1)

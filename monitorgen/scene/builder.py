@@ -4,8 +4,8 @@ Owns the compiled model's layout and the lookup tables the capture needs (which 
 object slot, part; which are films; which belong to the arm). Must not render: no GL here.
 
 Layout: the static cell (``scenes/cell.xml``: table, flat monitor with the emissive textured screen, lights),
-the arm (``scenes/arm_ur5e_dh.xml``, or Menagerie's UR5e, see :mod:`.arms`) attached at ``arm_base``, and one mocap body per pool object, parked
-under the table (z = -0.5) until a pose places it. Geom groups: 0 cell, 1 arm, 2 object geoms, 3 object
+the arm (``scenes/arm_ur5e_dh.xml``, or Menagerie's UR5e, see :mod:`.arms`) attached at ``arm_base``,
+and one mocap body per pool object, parked under the table (z = -0.5) until a pose places it. Geom groups: 0 cell, 1 arm, 2 object geoms, 3 object
 films (5: an imported arm's collision geoms, never drawn), so a render can hide the films by switching
 group 3 off.
 """
