@@ -23,8 +23,8 @@ class PartRange:
     in ``saturation`` / ``value``, and its opacity in ``alpha``. The matches are closed and only the largest
     region is kept (``single``). ``most_opaque`` picks instead, among the regions in the ``alpha`` range that
     reach the object's outline (a cap sticks out of the bag; a chamber sits inside its welded rim), the
-    one of highest mean opacity, and only among regions holding at least ``key_min_pixels`` pixels of the
-    ``key_hue``/``key_saturation`` colour when a key is given (the seal's blue cap: the milky chamber is
+    one of highest mean opacity, and only among regions holding at least ``key_min_pixels`` pixels (and
+    ``key_min_fraction`` of their area) of the ``key_hue``/``key_saturation`` colour when a key is given (the seal's blue cap: the milky chamber is
     as opaque and can come as close to the rim's edge). When no region holds the key (the cap is out of
     frame), a region within ``anchor_radius_mm`` of ``anchor_m`` (a point in the object's frame, projected
     with the placed object's pose and the camera: where the class's model has that part) is taken
@@ -46,6 +46,7 @@ class PartRange:
     key_hue: tuple[int, int] | None = None
     key_saturation: tuple[int, int] = (0, 255)
     key_min_pixels: int = 0
+    key_min_fraction: float = 0.0
     anchor_m: tuple[float, float, float] | None = None
     anchor_radius_mm: float = 0.0
     single: bool = True
@@ -63,7 +64,8 @@ def _default_parts() -> dict[str, tuple[PartRange, ...]]:
     return {
         "transfusion_bag": (
             PartRange("transfusion_bag_seal", alpha=(0.9, 1.0), most_opaque=True, key_hue=(100, 130),
-                      key_saturation=(90, 255), key_min_pixels=12, anchor_m=(0.085, 0.0, 0.006),
+                      key_saturation=(90, 255), key_min_pixels=12, key_min_fraction=0.1,
+                      anchor_m=(0.085, 0.0, 0.006),
                       anchor_radius_mm=18.0, grow_px=3, fill_holes=True),
             # The chamber's foil is 2.5-3 mm wider than its fluid on every side (scene model).
             PartRange("transfusion_bag_center", hue=(4, 30), saturation=(60, 255), value=(40, 255),

@@ -275,7 +275,8 @@ def largest_region(mask: np.ndarray) -> np.ndarray:
 
 def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: np.ndarray,
                        min_area: int = 0, reach: int = 3, key: np.ndarray | None = None,
-                       key_min_pixels: int = 0, anchor: np.ndarray | None = None) -> np.ndarray:
+                       key_min_pixels: int = 0, anchor: np.ndarray | None = None,
+                       key_min_fraction: float = 0.0) -> np.ndarray:
     """Among the regions of ``candidates`` that reach the outline of ``object_mask`` (and hold at least
     ``key_min_pixels`` of the ``key`` colour when given), the one of highest mean opacity; none when no
     region qualifies (the seal is out of frame)."""
@@ -297,7 +298,8 @@ def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: n
     touches = np.bincount(comp[outline], minlength=n)[1:] > 0
     pool = (area >= min_area) & touches
     if key is not None:
-        keyed = pool & (np.bincount(comp[key], minlength=n)[1:] >= max(1, key_min_pixels))
+        k = np.bincount(comp[key], minlength=n)[1:]
+        keyed = pool & (k >= max(1, key_min_pixels)) & (k >= key_min_fraction * area)
         if not keyed.any() and anchor is not None:  # no key in view: the region at the part's place
             keyed = pool & (np.bincount(comp[anchor], minlength=n)[1:] > 0)
         pool = keyed
@@ -377,7 +379,7 @@ def part_regions(
                 key = in_hsv_range(hsv, r.key_hue, r.key_saturation, (0, 255)) & object_mask
             anchor = (anchors or {}).get(r.part)
             hit = most_opaque_region(hit, alpha, object_mask, min_area, key=key, key_min_pixels=r.key_min_pixels,
-                                     anchor=anchor)
+                                     anchor=anchor, key_min_fraction=r.key_min_fraction)
         elif r.single:
             hit = largest_region(hit)
             if hit.sum() < min_area:
