@@ -204,7 +204,9 @@ def mask_pose(
     # Steps 1-3: screen and opacity from the blue frame and the pair.
     blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng)
     alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
-    noise = _robust_sd(alpha_s[background]) if background.any() else 0.0
+    # The screen's opacity noise, from every 3rd pixel in each direction (plenty for a median).
+    sub_bg = background[::3, ::3]
+    noise = _robust_sd(alpha_s[::3, ::3][sub_bg]) if sub_bg.any() else 0.0
     threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
     # Footprints as one label image (placed objects do not overlap in training scenes; where two
     # dilated footprints meet, the later one wins the few shared pixels).
@@ -346,11 +348,12 @@ def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: 
     n, comp, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
     out = filled.copy()
     for i in range(1, n):
-        if stats[i, cv2.CC_STAT_AREA] < cfg.min_part_area:
+        x, y, w, h, area = stats[i]
+        if area < cfg.min_part_area:
             continue
-        m = comp == i
-        if float(np.percentile(alpha[m], 25)) < max(noise, 0.005):
-            out[m] = False
+        m = comp[y : y + h, x : x + w] == i
+        if float(np.percentile(alpha[y : y + h, x : x + w][m], 25)) < max(noise, 0.005):
+            out[y : y + h, x : x + w][m] = False
     return out
 
 
@@ -366,8 +369,17 @@ def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.
     (measured on captures against ground truth, see docs/mask.md).
     """
     band = cfg.edge_band
-    if band <= 0:
+    if band <= 0 or not filled.any():
         return filled
+    # Work on the objects' bounding box (plus the reach of the kernels and blurs below).
+    ys, xs = _bbox(filled, cfg.edge_ring_start + 4 * band + 2)
+    out = np.zeros_like(filled)
+    out[ys, xs] = _refine_edges_window(filled[ys, xs], alpha[ys, xs], cfg)
+    return out
+
+
+def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.ndarray:
+    band = cfg.edge_band
     f8 = filled.astype(np.uint8)
     start = cfg.edge_ring_start
     ring_in = (cv2.erode(f8, _disc(start)).astype(bool) & ~cv2.erode(f8, _disc(start + band)).astype(bool))
