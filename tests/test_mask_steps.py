@@ -181,7 +181,8 @@ def test_own_colour_unpremultiplies():
     black = np.array([[[70, 50, 30], [10, 10, 10]]], np.uint8)
     alpha = np.array([[0.5, 0.0]], np.float32)
     got = steps.own_colour(black, alpha, black_level=10.0)
-    assert got[0, 0].tolist() == [120, 80, 40]
+    # 70 = 0.5 F + 0.5 * 10  =>  F = 130 (the screen's light behind the object is dimmed by 1 - a).
+    assert got[0, 0].tolist() == [130, 90, 50]
 
 
 # --- step 8 ---------------------------------------------------------------------------------------------

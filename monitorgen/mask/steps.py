@@ -488,11 +488,13 @@ def opacity(blue: np.ndarray, black: np.ndarray, level: np.ndarray | float = 255
 
 def own_colour(black: np.ndarray, alpha: np.ndarray, black_level: np.ndarray | float = 0.0,
                min_alpha: float = 0.05) -> np.ndarray:
-    """The object's own colour ``F = (I_black - G) / a`` (RGB uint8): its light over the black screen with
-    the black level ``G`` removed and un-premultiplied by its opacity, so that a pale and a deep layer of the
-    same fluid get the same hue and value."""
+    """The object's own colour ``F = (I_black - (1 - a) G) / a`` (RGB uint8), from ``I_black = a F + (1 - a) G``:
+    the screen's own light ``G`` in the black frame (black level, glare: both lie behind the object, so it
+    dims them by ``1 - a``) removed and the rest un-premultiplied by the opacity, so that a pale and a deep
+    layer of the same fluid get the same hue and value."""
     g = np.asarray(black_level, np.float32)
     if g.ndim == 2:  # one level per pixel, the same for the three channels
         g = g[..., None]
-    f = (black.astype(np.float32) - g) / np.maximum(alpha, min_alpha)[..., None]
+    a = np.maximum(alpha, min_alpha)[..., None]
+    f = (black.astype(np.float32) - (1.0 - a) * g) / a
     return np.clip(f, 0, 255).astype(np.uint8)
