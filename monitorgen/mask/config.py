@@ -90,6 +90,8 @@ class MaskConfig:
     # 2**(8 - histogram_bits) levels, weighted by their counts) and labels pixels through a look-up table;
     # "kmeans" runs cv2.kmeans on every pixel. Both start from the same seeded k-means++ centres.
     quantiser: str = "histogram"
+    # Steps 2-3 (quantise, HSV) run on the blue frame area-averaged by this factor (1 = full resolution).
+    screen_scale: int = 2
     clusters: int = 8
     kmeans_iterations: int = 12
     kmeans_epsilon: float = 0.25

@@ -132,7 +132,13 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     """
     blue_c = steps.close_channels(blue, config.close_kernel)
     black_c = steps.close_channels(black, config.close_kernel)
-    q = steps.quantise_colours(blue_c, config.clusters, rng, config.quantiser, config.kmeans_iterations,
+    # Steps 2-3 run at 1/screen_scale resolution: the screen mask only seeds the level fit (itself at 1/4)
+    # and marks the non-screen pixels for step 5, so a quarter of the pixels give the same answer faster.
+    h, w = blue.shape[:2]
+    f = max(1, config.screen_scale)
+    blue_q = cv2.resize(blue_c, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else blue_c
+    black_q = cv2.resize(black_c, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else black_c
+    q = steps.quantise_colours(blue_q, config.clusters, rng, config.quantiser, config.kmeans_iterations,
                                config.kmeans_epsilon, config.histogram_bits)
     # HSV of the K cluster colours only (the point of quantising): the screen's own median saturation and
     # value are the pixel-weighted medians over the blue-hue clusters.
@@ -140,7 +146,7 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     weight = np.bincount(q.labels.ravel(), minlength=len(q.centres))
     lo, hi = config.screen_hue
     blue_hue = (hsv_c[:, 0] >= lo) & (hsv_c[:, 0] <= hi) & (weight > 0)
-    d = blue_c[..., 2].astype(np.float32) - black_c[..., 2].astype(np.float32)
+    d = blue_q[..., 2].astype(np.float32) - black_q[..., 2].astype(np.float32)
     if blue_hue.any():
         sat = _weighted_median(hsv_c[blue_hue, 1], weight[blue_hue])
         val = _weighted_median(hsv_c[blue_hue, 2], weight[blue_hue])
@@ -149,9 +155,11 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         # The pair must agree: a screen pixel's blue-minus-black is near the screen's own level around it
         # (the upper envelope of the difference over a window wider than any object), so a faint film
         # whose colour fell into a screen cluster is not taken for screen.
-        screen &= d >= config.envelope_fraction * _upper_envelope(d, config.envelope_window)
+        screen &= d >= config.envelope_fraction * _upper_envelope(d, max(16, config.envelope_window // f))
     else:
         screen = np.zeros(d.shape, bool)
+    if f > 1:
+        screen = cv2.resize(screen.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
     if config.opacity_screen == "estimated":
         seed = cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool)
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
@@ -251,13 +259,16 @@ def mask_pose(
     part = np.zeros((h, w), np.uint8)
     instances = []
     owners = sorted({int(k) for k in region_owner[1:] if k >= 0}, key=lambda i: placed[i].instance)
+    owner_map = None
     for k in owners:
         obj = placed[k]
         regions = np.flatnonzero(region_owner == k)
         ranges = cfg.parts.get(L.SEMANTIC_CLASSES[obj.class_id])
         if ranges:
             # Step 8 on the object's bounding box only.
-            m_full = np.isin(comp, regions)
+            if owner_map is None:
+                owner_map = region_owner.astype(np.int16)[comp]
+            m_full = owner_map == k
             ys, xs = _bbox(m_full, 4)
             m = m_full[ys, xs]
             hsv_own = cv2.cvtColor(steps.own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
