@@ -35,6 +35,7 @@ def main() -> None:
         m = cv2.morphologyEx(blue, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         cv2.findContours((m[..., 2] < 128).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
 
+    half = cv2.resize(blue, (240, 240), interpolation=cv2.INTER_AREA)
     base = median_seconds(baseline, repeats=21)
     print(f"baseline (closing + findContours, 480x480): {base * 1e3:.2f} ms")
     for q in ("histogram", "kmeans"):
@@ -43,7 +44,9 @@ def main() -> None:
         print(f"pipeline, {q:9s} quantiser: {t * 1e3:6.1f} ms/pose, {t * 1e3 / n_frames:5.1f} ms per textured "
               f"frame ({n_frames}/pose), {t / base:5.1f}x baseline")
         tq = median_seconds(lambda: steps.quantise_colours(blue, 8, np.random.default_rng(0), q), repeats=7)
-        print(f"  quantiser alone: {tq * 1e3:.1f} ms")
+        tq2 = median_seconds(lambda: steps.quantise_colours(half, 8, np.random.default_rng(0), q), repeats=7)
+        print(f"  quantiser alone: {tq * 1e3:.1f} ms at 480 x 480, {tq2 * 1e3:.1f} ms at 240 x 240 "
+              f"(what the pipeline runs, screen_scale 2)")
     a = steps.quantise_colours(blue, 8, np.random.default_rng(0), "kmeans")
     b = steps.quantise_colours(blue, 8, np.random.default_rng(0), "histogram")
     print(f"histogram vs k-means cluster-label agreement: {steps.label_agreement(a, b):.4f}")

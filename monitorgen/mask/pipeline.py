@@ -298,6 +298,9 @@ def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np
     """What is not screen: the monitor's bezel and the table show the same in both frames (opacity 1)
     and lie outside every placed object's footprint, reaching the image border."""
     cand = (alpha >= 0.5) & ~any_foot
+    # Void reaches the image border: none there, none at all (the usual view, screen filling the frame).
+    if not (cand[0].any() or cand[-1].any() or cand[:, 0].any() or cand[:, -1].any()):
+        return np.zeros(alpha.shape, bool)
     n, comp, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
     out = np.zeros(alpha.shape, bool)
     h, w = alpha.shape
