@@ -62,3 +62,11 @@ def tiny_dataset(tiny_capture, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny_dataset") / "dataset"
     build_dataset(DatasetConfig(capture=tiny_capture, out=out), progress=False)
     return out
+
+
+@pytest.fixture(scope="session")
+def capture_256(tmp_path_factory) -> Path:
+    """A 3-pose, 256 px capture with camera realism on (read-only): big enough for the seal's IoU to mean
+    something (at 128 px its nozzle is 2-3 blurred pixels)."""
+    return make_tiny_capture(tmp_path_factory.mktemp("capture_256") / "capture", clean=False,
+                             size=256, poses=3, textures=1)

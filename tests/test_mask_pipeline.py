@@ -5,7 +5,7 @@ boundary, and at a fixed boundary error in pixels it grows with perimeter / area
 at side S the goal becomes 1 - (1 - goal) * 480 / S. The fixtures are 128 px, so the tests ask for the goals
 scaled that way (0.925 for objects, 0.8125 for the seal); docs/mask.md reports the 480 px numbers.
 The seal at 128 px with realism is a few dozen blurred pixels (its 10 mm nozzle is 2-3 px wide), so the
-seal goal is tested on the clean capture; the object and instance goals on the realistic one.
+seal goal with realism is tested on a 256 px capture (scaled goal 0.906), and at 128 px on the clean one.
 """
 
 from __future__ import annotations
@@ -60,6 +60,17 @@ def test_realistic_capture_reaches_the_scaled_object_goals_and_finds_every_insta
     for c, v in classes.items():
         assert v >= goal, f"{L.SEMANTIC_CLASSES[c]} IoU {v:.4f} < {goal:.4f}"
     assert visible > 0 and found == visible
+
+
+def test_realistic_256_px_capture_reaches_the_scaled_seal_and_object_goals(capture_256):
+    side = read_json(capture_256 / "manifest.json")["image_size"][0]
+    iou, found, visible = _run(capture_256)
+    assert ("part", L.SEAL) in iou, "the fixture shows no seal"
+    assert iou[("part", L.SEAL)] >= scaled_goal(0.95, side)
+    for k, v in iou.items():
+        if k[0] == "class":
+            assert v >= scaled_goal(0.98, side), f"{L.SEMANTIC_CLASSES[k[1]]} IoU {v:.4f}"
+    assert found == visible
 
 
 def test_clean_capture_reaches_the_scaled_seal_goal(tiny_capture_clean):
