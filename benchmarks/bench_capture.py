@@ -27,7 +27,7 @@ TEXTURES = 4
 REPEATS = 3
 
 
-def _capture(out: Path, clean: bool, shadows: bool = True):
+def _capture(out: Path, clean: bool, shadows: bool = True, workers: int = 1):
     from monitorgen.capture import run_capture
     from monitorgen.config import CaptureConfig, SceneConfig
     from monitorgen.realism import RealismConfig
@@ -36,8 +36,9 @@ def _capture(out: Path, clean: bool, shadows: bool = True):
         shutil.rmtree(out)
     poses = []
     cfg = CaptureConfig(out=out, poses=POSES, textures=TEXTURES, size=SIZE, progress=False,
-                        realism=RealismConfig(enabled=not clean), scene=SceneConfig(shadows=shadows))
-    summary = run_capture(cfg, on_pose=lambda i, r: poses.append(r))
+                        realism=RealismConfig(enabled=not clean), scene=SceneConfig(shadows=shadows),
+                        workers=workers)
+    summary = run_capture(cfg, on_pose=(lambda i, r: poses.append(r)) if workers == 1 else None)
     return summary, poses, cfg
 
 
@@ -102,6 +103,15 @@ def main() -> None:
             c, b = statistics.median(capture_s), statistics.median(bare_s)
             print(f"  {label:13s} capture {frames / c:6.1f} RGB frames/s ({c / POSES * 1000:5.0f} ms/pose)   "
                   f"bare MuJoCo loop {frames / b:6.1f} frames/s   ratio {b / c:.2f}  (goal >= 0.8)")
+        # Processes instead of threads: N single-threaded renderers (LP_NUM_THREADS=1 each) against one.
+        one, two = [], []
+        for _ in range(REPEATS):
+            one.append(_capture(tmp / "cap", False)[0].seconds)
+            two.append(_capture(tmp / "cap", False, workers=2)[0].seconds)
+        frames = POSES * (2 + TEXTURES)
+        o, t = statistics.median(one), statistics.median(two)
+        print(f"  --workers 2   capture {frames / t:6.1f} RGB frames/s vs {frames / o:6.1f} with one process: "
+              f"x{o / t:.2f} (includes the workers' start-up, about 1 s)")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

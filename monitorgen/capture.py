@@ -129,6 +129,9 @@ class PoseRenderer:
     """
 
     def __init__(self, cfg: CaptureConfig) -> None:
+        from .gl import require_mujoco
+
+        require_mujoco()  # a missing GL backend can fail as early as mujoco's import: one line, exit 2
         from .realism import sample_camera_settings  # noqa: F401  (fail early if realism is missing)
         from .render import SceneRenderer
         from .scene import SceneDescription, default_pool

@@ -10,30 +10,12 @@ capture on the images this returns.
 
 from __future__ import annotations
 
-import os
-
 import mujoco
 import numpy as np
 
 from .errors import MonitorgenError
+from .gl import GL_LIBRARIES, gl_error_message  # noqa: F401  (re-exported: the GL error lives in .gl)
 from .scene.builder import CELL_GROUP, FILM_GROUP, OBJECT_GROUP, ARM_GROUP, BuiltScene
-
-GL_LIBRARIES = {
-    "egl": "libegl1 libopengl0 libgl1-mesa-dri libegl-mesa0",
-    "osmesa": "libosmesa6",
-    "glfw": "libglfw3 and a display",
-}
-
-
-def gl_error_message(error: BaseException) -> str:
-    """One line naming the backend that failed and the Debian packages that provide it."""
-    backend = os.environ.get("MUJOCO_GL", "egl")
-    libs = GL_LIBRARIES.get(backend, GL_LIBRARIES["egl"])
-    return (
-        f"no OpenGL context with MUJOCO_GL={backend} ({type(error).__name__}: {str(error).splitlines()[0][:120]}); "
-        f"install {libs} (Debian/Ubuntu: apt-get install {libs}, or `make gl`), "
-        f"or try MUJOCO_GL=osmesa with {GL_LIBRARIES['osmesa']}"
-    )
 
 
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:

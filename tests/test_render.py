@@ -159,6 +159,26 @@ def test_gl_error_message_names_the_libraries(monkeypatch):
     assert "libosmesa6" in gl_error_message(ImportError("no OSMesa"))
 
 
+def test_a_missing_gl_backend_is_one_line_and_exit_2(tmp_path):
+    """MUJOCO_GL=osmesa: where libOSMesa is installed the capture runs; where not, one line names it."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = tmp_path / "cap"
+    env = {**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
+    proc = subprocess.run([sys.executable, "-m", "monitorgen.cli", "capture", "--out", str(out), "--poses", "1",
+                           "--textures", "0", "--size", "32", "--clean"], env=env, capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    if proc.returncode == 0:
+        assert (out / "manifest.json").is_file()
+    else:
+        lines = [line for line in proc.stderr.splitlines() if line.startswith("Error:") or "Traceback" in line]
+        assert proc.returncode == 2 and len(lines) == 1 and "libosmesa6" in lines[0], proc.stderr
+        assert not out.exists()
+
+
 def test_segmentation_ids_are_geoms(rig):
     scene, r, data, view = rig
     scene.pose_scene(data, view.joint_angles, [])
