@@ -90,8 +90,9 @@ class MaskConfig:
     # 2**(8 - histogram_bits) levels, weighted by their counts) and labels pixels through a look-up table;
     # "kmeans" runs cv2.kmeans on every pixel. Both start from the same seeded k-means++ centres.
     quantiser: str = "histogram"
-    # Steps 2-3 (quantise, HSV) run on the blue frame area-averaged by this factor (1 = full resolution).
-    screen_scale: int = 2
+    # Steps 2-3 (quantise, HSV) run on the blue frame area-averaged by this factor (1 = full resolution), but
+    # never below 120 px a side.
+    screen_scale: int = 4
     clusters: int = 8
     kmeans_iterations: int = 12
     kmeans_epsilon: float = 0.25
@@ -167,6 +168,7 @@ class MaskConfig:
             min_part_area=max(2, int(round(self.min_part_area * area))),
             footprint_margin=max(2, int(round(self.footprint_margin * s))),
             envelope_window=max(16, int(round(self.envelope_window * s))),
+            screen_scale=max(1, min(self.screen_scale, min(height, width) // 120)),
             opacity_screen_sigma=max(4.0, self.opacity_screen_sigma * s),
             part_close_kernel=odd(self.part_close_kernel),
             parts={c: tuple(replace(r, grow_px=int(round(r.grow_px * s)),
