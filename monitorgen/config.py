@@ -58,8 +58,10 @@ class ViewpointConfig:
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise MonitorgenError(f"viewpoint {name} range [{lo}, {hi}] is empty (min > max)")
-        if self.distance[0] <= 0.05:
-            raise MonitorgenError(f"viewpoint distance must exceed 0.05 m, got {self.distance[0]}")
+        if self.distance[0] < 0.15:
+            raise MonitorgenError(
+                f"viewpoint distance must be at least 0.15 m (objects stand up to 5 cm), got {self.distance[0]}"
+            )
         if self.distance[1] > 1.2:
             raise MonitorgenError(f"viewpoint distance {self.distance[1]} m is beyond the arm's reach (<= 1.2 m)")
         if not (0.0 < self.elevation[0] and self.elevation[1] <= 90.0):

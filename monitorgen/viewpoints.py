@@ -159,6 +159,14 @@ class ViewpointSampler:
         self._data = mujoco.MjData(scene.model)
         self._groups = np.zeros(mujoco.mjNGROUP, np.uint8)
         self._groups[ARM_GROUP] = 1
+        if cfg.require_full_screen:
+            # Even straight down, the frame's half-width d tan(fovy / 2) must fit in the screen's half-depth.
+            limit = (float(min(scene.screen.half_size)) - cfg.screen_margin) / np.tan(np.deg2rad(self.fovy) / 2)
+            if cfg.distance[0] > limit:
+                raise MonitorgenError(
+                    f"viewpoint distance {cfg.distance[0]} m: from there the frame is larger than the screen "
+                    f"(at most {limit:.2f} m with the frame on the screen)"
+                )
 
     def candidate(self, rng: np.random.Generator) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
         c = self.cfg

@@ -139,7 +139,10 @@ def test_same_generator_state_gives_the_same_viewpoint(sampler):
 
 
 def test_impossible_ranges_give_up_with_one_line(scene):
-    # 1.1 m above the screen: beyond the arm's reach, and the frame would be far larger than the screen.
-    cfg = dataclasses.replace(ViewpointConfig(), distance=(1.1, 1.15), max_attempts=20)
+    # From 0.8-0.9 m the frame is larger than the screen: refused before any sampling.
+    with pytest.raises(MonitorgenError, match="larger than the screen"):
+        ViewpointSampler(scene, dataclasses.replace(ViewpointConfig(), distance=(0.8, 0.9)), SIZE, SIZE)
+    # Without the screen requirement, 1.1 m is still beyond the arm's reach: the sampler gives up.
+    cfg = dataclasses.replace(ViewpointConfig(), distance=(1.1, 1.15), max_attempts=20, require_full_screen=False)
     with pytest.raises(MonitorgenError, match="no reachable view"):
         ViewpointSampler(scene, cfg, SIZE, SIZE).sample(np.random.default_rng(0))
