@@ -114,6 +114,15 @@ def test_quantisers_agree_and_the_result_is_deterministic(tiny_capture):
     assert (k.labels.semantic == a.labels.semantic).mean() > 0.995
 
 
+def test_labels_hardly_depend_on_the_quantisers_random_start(capture_256):
+    # A stray "screen" speck inside an object once let the level fit eat the object for one seed only.
+    _, blue, black, gt, placed, camera = next(_poses(capture_256))
+    runs = [mask_pose(blue, black, placed, camera, MaskConfig(), np.random.default_rng(s)).labels.semantic
+            for s in range(4)]
+    for r in runs[1:]:
+        assert (r == runs[0]).mean() > 0.998
+
+
 def test_matte_is_an_opacity_in_0_1_and_zero_away_from_objects(tiny_capture):
     _, blue, black, gt, placed, camera = next(_poses(tiny_capture))
     res = mask_pose(blue, black, placed, camera, MaskConfig(), np.random.default_rng(0))

@@ -92,7 +92,7 @@ class MaskConfig:
     quantiser: str = "histogram"
     # Steps 2-3 (quantise, HSV) run on the blue frame area-averaged by this factor (1 = full resolution), but
     # never below 120 px a side.
-    screen_scale: int = 4
+    screen_scale: int = 2
     clusters: int = 8
     kmeans_iterations: int = 12
     kmeans_epsilon: float = 0.25
@@ -118,6 +118,8 @@ class MaskConfig:
     opacity_screen_sigma: float = 8.0
     opacity_iterations: int = 12
     opacity_reject: float = 0.05
+    # Screen regions smaller than this (px at 480 x 480) do not seed the level fit.
+    min_seed_area: int = 400
     # A pixel is object when its (smoothed) opacity passes max(alpha_threshold, alpha_noise_factor x the
     # screen's robust opacity noise), or shows own light in the black frame at half that opacity.
     alpha_threshold: float = 0.08
@@ -166,6 +168,7 @@ class MaskConfig:
             self,
             min_object_area=max(4, int(round(self.min_object_area * area))),
             min_part_area=max(2, int(round(self.min_part_area * area))),
+            min_seed_area=max(8, int(round(self.min_seed_area * area))),
             footprint_margin=max(2, int(round(self.footprint_margin * s))),
             envelope_window=max(16, int(round(self.envelope_window * s))),
             screen_scale=max(1, min(self.screen_scale, min(height, width) // 120)),

@@ -161,7 +161,11 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     if f > 1:
         screen = cv2.resize(screen.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
     if config.opacity_screen == "estimated":
+        # Only large screen regions seed the level: a speck of "screen" inside an object (one cluster's
+        # stray pixels) would pull the level down to the object's and let the growth eat it.
         seed = cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool)
+        seed, _ = steps.object_masks(seed, config.min_seed_area)
+        seed = seed > 0
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                                iterations=config.opacity_iterations,
                                                reject=config.opacity_reject, return_background=True)
