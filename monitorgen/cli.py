@@ -97,7 +97,7 @@ def mask(capture_dir, out, strict, quantiser, clusters, val_fraction, seed, no_q
     from .mask.config import MaskConfig
 
     try:
-        mask_config = MaskConfig(quantiser=quantiser, clusters=clusters, seed=seed)
+        mask_config = MaskConfig(quantiser=quantiser, clusters=clusters)
     except ValueError as e:
         raise MonitorgenError(str(e)) from None
     report = build_dataset(DatasetConfig(capture_dir, out, strict, val_fraction, seed, mask_config))

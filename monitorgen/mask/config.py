@@ -142,7 +142,6 @@ class MaskConfig:
     parts: dict[str, tuple[PartRange, ...]] = field(default_factory=_default_parts)
     min_part_area: int = 20
     part_close_kernel: int = 5
-    seed: int = 0
 
     def __post_init__(self) -> None:
         if self.quantiser not in QUANTISERS:

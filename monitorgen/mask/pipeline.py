@@ -4,17 +4,18 @@ Owns :func:`mask_pose` (chains the steps of :mod:`monitorgen.mask.steps`), the p
 (projected with the pose's camera) and the instance/class assignment. Must not read files, the manifest
 as a whole, or any ground truth: its inputs are two frames, the camera and the placed-object list.
 
-Per pose (paper section 2.2.2, variant B, steps 1..8):
+Per pose (paper section 2.2.2, variant B, steps 1..8; the details are in docs/mask.md):
 
 1. close each channel of the blue frame (and of the black frame, step 6);
-2. quantise the blue frame's colours; 3. the clusters in the screen's HSV range are screen, the rest
-   object candidates; the screen's own level gives the opacity ``alpha`` of every pixel (see steps);
-   object = opacity above a threshold, or a non-screen colour with light in the black frame; the outer
-   contours are filled (holes closed, except see-through holes such as a hanging lug's, where the screen
-   shows with no opacity);
-4. the object masks of the blue frame, one per separate region;
-5. applied to the black frame; 6. closed, quantised and segmented in HSV: object light above the black
-   level confirms a faint region;
+2. quantise the blue frame's colours (at 1/``screen_scale`` resolution); 3. the clusters in the screen's
+   HSV range whose pair difference agrees are screen; the screen's own blue-minus-black level, fitted on
+   them and grown into glare, gives the opacity ``alpha`` of every pixel; object candidates = opacity above
+   a noise-adaptive threshold; their outer contours are filled (holes closed, except see-through holes
+   such as a hanging lug's, where the screen shows with no opacity);
+4. the object masks, one per separate region;
+5. the blue frame's non-screen pixels applied to the black frame; 6. there, after the closing, the HSV
+   value (channel maximum) of the object's own light above the screen's light (black level, glare)
+   confirms a faint region. The black frame is not quantised: its only use is this value test;
 7. the outline contours, refined to the half-opacity line (anti-aliased and blurred edges);
 8. parts, inside each object, by the class's colour/opacity ranges (the seal as the most opaque part).
 
@@ -345,14 +346,6 @@ def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges
     ids = {r.part: L.part_id(r.part) for r in ranges}
     return steps.part_regions(hsv_own, alpha, mask, ranges, ids, cfg.min_part_area, cfg.part_close_kernel,
                               px_per_mm, anchors)
-
-
-def _convex_region(mask: np.ndarray) -> np.ndarray:
-    out = np.zeros(mask.shape, np.uint8)
-    pts = cv2.findNonZero(mask.astype(np.uint8))
-    if pts is not None and len(pts) >= 3:
-        cv2.fillConvexPoly(out, cv2.convexHull(pts), 1)
-    return out.astype(bool)
 
 
 def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: np.ndarray, noise: float,
