@@ -51,7 +51,9 @@ class EfficientPPSConfig:
         size_divisible: images are padded (bottom/right) to a multiple of this (the backbone's output stride).
         channels_last: run the convolutions in NHWC memory layout (faster with oneDNN on CPU; see the benchmark).
     Instance head (torchvision Mask R-CNN blocks, sized for scenes with a few objects)
-        anchor_sizes: one tuple of anchor sizes (pixels, at network resolution) per FPN level (strides 4..32).
+        anchor_sizes: one tuple of anchor sizes (pixels, at network resolution) per FPN level (strides 4..32),
+            the same count on every level. Two per level, 32..384 in steps of 1.5x: objects in the monitor
+            captures are 60-400 px at 480 x 480, and there is no P64 level for EfficientPS's 512 px anchors.
         anchor_aspect_ratios: anchor aspect ratios, shared by all levels.
         rpn_pre_nms_top_n_train / rpn_pre_nms_top_n_test: proposals kept per level before NMS.
         rpn_post_nms_top_n_train / rpn_post_nms_top_n_test: proposals kept after NMS.
@@ -91,7 +93,7 @@ class EfficientPPSConfig:
     size_divisible: int = 32
     channels_last: bool = True
 
-    anchor_sizes: tuple[tuple[int, ...], ...] = ((32,), (64,), (128,), (256,))
+    anchor_sizes: tuple[tuple[int, ...], ...] = ((32, 48), (64, 96), (128, 192), (256, 384))
     anchor_aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0)
     rpn_pre_nms_top_n_train: int = 200
     rpn_pre_nms_top_n_test: int = 100

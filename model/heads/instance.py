@@ -103,7 +103,7 @@ class InstanceHead(nn.Module):
         self,
         in_channels: int,
         num_thing_classes: int = len(labels.THING_IDS),
-        anchor_sizes: tuple[tuple[int, ...], ...] = ((32,), (64,), (128,), (256,)),
+        anchor_sizes: tuple[tuple[int, ...], ...] = ((32, 48), (64, 96), (128, 192), (256, 384)),
         anchor_aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0),
         rpn_pre_nms_top_n_train: int = 200,
         rpn_pre_nms_top_n_test: int = 100,
