@@ -90,7 +90,8 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_capture_"))
     try:
         print(f"{POSES} poses x (blue + black + {TEXTURES} textured) at {SIZE} x {SIZE}, shadows + 4x MSAA, "
-              f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', 'default')}; medians of {REPEATS} runs")
+              f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', 'default')}; medians of {REPEATS} runs; "
+              f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs (a busy machine makes both loops noisy)")
         for label, clean, shadows in (("realism on", False, True), ("--clean", True, True),
                                       ("--no-shadows", False, False)):
             capture_s, bare_s = [], []
