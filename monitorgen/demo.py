@@ -1,7 +1,11 @@
-"""The demo (``make demo``): a small capture on the CPU, then a contact sheet of one pose.
+"""The demo (``make demo``): the main job on a small embedded default, on the CPU, in a few minutes.
+
+capture (8 poses) -> contact sheet of one pose -> mask (the 8-step pipeline) -> label quality against the
+simulator -> preview sheet of the auto-labelled training set.
 
 Owns only the orchestration of the demo's steps; each step is a reusable function (:func:`demo_capture`,
-:func:`pose_contact_sheet`) so later steps (mask, train, evaluate) can be chained after them.
+:func:`pose_contact_sheet`, :func:`demo_dataset`), so later steps (train, evaluate) chain after them. Every
+step resumes: re-running the demo redoes nothing that is complete.
 
     python -m monitorgen.demo --out out/demo
 """
@@ -59,6 +63,15 @@ def pose_contact_sheet(capture: Path, path: Path, pose_index: int = 0, max_textu
     return path
 
 
+def demo_dataset(capture: Path, out: Path, progress: bool = True):
+    """Auto-label ``capture`` into the training set ``out``; returns (mask report, quality report)."""
+    from .dataset import DatasetConfig, build_dataset
+    from .quality import run_quality
+
+    report = build_dataset(DatasetConfig(capture, out), progress=progress)
+    return report, run_quality(out)
+
+
 @click.command()
 @click.option("--out", "out", type=click.Path(path_type=Path), default=Path("out/demo"), show_default=True,
               help="Folder for the demo's capture and pictures.")
@@ -67,7 +80,7 @@ def pose_contact_sheet(capture: Path, path: Path, pose_index: int = 0, max_textu
 @click.option("--size", type=int, default=DEMO_SIZE, show_default=True)
 @click.option("--pose", "pose_index", type=int, default=0, show_default=True, help="Pose shown in the sheet.")
 def main(out: Path, poses: int, textures: int, size: int, pose_index: int) -> None:
-    """Capture a few poses and draw a contact sheet of one of them."""
+    """Capture a few poses, draw one, auto-label them all and score the labels against the simulator."""
     from .errors import MonitorgenError
 
     try:
@@ -75,12 +88,24 @@ def main(out: Path, poses: int, textures: int, size: int, pose_index: int) -> No
         capture = demo_capture(out / "capture", poses=poses, textures=textures, size=size)
         t1 = time.perf_counter()
         sheet = pose_contact_sheet(capture, out / "contact_sheet.png", pose_index)
+        dataset = out / "dataset"
+        mask_report, quality = demo_dataset(capture, dataset)
+        t2 = time.perf_counter()
+        from .preview import write_preview
+
+        preview = write_preview(dataset, out / "dataset_preview.png")
     except MonitorgenError as e:
         click.echo(f"Error: {e}", err=True)
         sys.exit(e.exit_code)
-    click.echo(f"capture:       {capture}  ({poses} poses x {2 + textures} frames, {t1 - t0:.1f} s)")
-    click.echo(f"manifest:      {capture / 'manifest.json'}")
-    click.echo(f"contact sheet: {sheet}")
+    from .quality import format_table
+
+    click.echo("\nlabel quality of the auto-labels against the simulator's ground truth:")
+    click.echo(format_table(quality))
+    click.echo(f"\ncapture:         {capture}  ({poses} poses x {2 + textures} frames, {t1 - t0:.1f} s)")
+    click.echo(f"contact sheet:   {sheet}")
+    click.echo(f"dataset:         {dataset}  ({mask_report.images} images, {len(mask_report.skipped)} poses "
+               f"skipped, {t2 - t1:.1f} s)")
+    click.echo(f"dataset preview: {preview}")
 
 
 if __name__ == "__main__":
