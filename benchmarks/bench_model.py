@@ -2,7 +2,7 @@
 
 Figures: parameters per part; median inference ms per image for the full part-panoptic output (M_P fusion,
 label maps at input size) against the backbone-alone forward measured in the same run, with channels_last
-on and off; the fusion's share with every detection let through (the worst case); a training step (batch 2,
+on and off, and with the frozen backbone BN folded into the convs; the fusion's share with every detection let through (the worst case); a training step (batch 2,
 forward + backward + AdamW). Goals (issue 4): <= 8 M parameters, >= 5 Hz (<= 200 ms) for the full output.
 Weights are the default ones (ImageNet Lite0 backbone, untrained heads): speed does not depend on them,
 except through how many detections reach the fusion, hence the worst-case row.
@@ -66,7 +66,9 @@ def main() -> None:
             torch.manual_seed(0)
             nets[channels_last] = EfficientPPS(channels_last=channels_last).eval()
             inputs[channels_last] = nets[channels_last].preprocess(image)[0].tensors
-        fns = {}
+        torch.manual_seed(0)
+        folded = EfficientPPS(channels_last=True).eval().fold_backbone_batch_norm()
+        fns = {("folded", True): lambda: folded(image, fusion="M_P")}
         for cl in (True, False):
             fns[("backbone", cl)] = lambda cl=cl: nets[cl].backbone(inputs[cl])
             fns[("full", cl)] = lambda cl=cl: nets[cl](image, fusion="M_P")
@@ -80,6 +82,10 @@ def main() -> None:
                   f"{full_ms:6.1f} ms = {1000 / full_ms:4.1f} Hz | full / backbone = {ratio:4.2f}")
         speedup = np.median(np.array(times[("full", False)]) / np.array(times[("full", True)]))
         print(f"channels_last speed-up of the full output: {speedup:.2f}x")
+        folded_ms = np.median(times[("folded", True)])
+        gain = np.median(np.array(times[("full", True)]) / np.array(times[("folded", True)]))
+        print(f"backbone BN folded into its convs (what `monitorgen predict` runs): full M_P output {folded_ms:6.1f} ms "
+              f"= {1000 / folded_ms:4.1f} Hz ({gain:.2f}x faster than unfolded)")
         batch = nets[True].preprocess(image)[0]
         for fusion in ("M_B", "M_C", "M_T"):
             ms = 1000 * median_seconds(lambda: net(image, fusion=fusion), repeats=5, warmup=1)

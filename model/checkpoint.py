@@ -27,6 +27,8 @@ VERSION = 1
 
 def save(path: str | Path, net: torch.nn.Module, config: EfficientPPSConfig | None = None, extra: dict[str, Any] | None = None) -> None:
     """Write ``net``'s weights and config (default ``net.config``) to ``path`` atomically."""
+    if getattr(net, "backbone_folded", False):
+        raise ValueError("a network with folded batch norms cannot be saved; save before folding")
     config = config or net.config
     payload = {
         "format": FORMAT,
@@ -56,9 +58,10 @@ def read(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str
     return payload
 
 
-def load(path: str | Path, map_location: str | torch.device = "cpu") -> torch.nn.Module:
+def load(path: str | Path, map_location: str | torch.device = "cpu", fold_batch_norm: bool = False) -> torch.nn.Module:
     """The network stored at ``path``, in eval mode. The backbone is built without ImageNet weights (the
-    checkpoint holds all weights), so loading never needs the pretrained files."""
+    checkpoint holds all weights), so loading never needs the pretrained files. ``fold_batch_norm`` folds
+    the frozen backbone BNs into the convs for faster inference (the result cannot be saved again)."""
     from .efficientpps import EfficientPPS
 
     payload = read(path, map_location)
@@ -73,4 +76,6 @@ def load(path: str | Path, map_location: str | torch.device = "cpu") -> torch.nn
         raise MonitorgenError(f"{path}: weights do not fit the stored config ({str(e).splitlines()[0][:120]})") from None
     # Keep the stored config (pretrained flag included) as the record of how the weights were made.
     net.config = config
+    if fold_batch_norm and config.frozen_backbone_bn:
+        net.fold_backbone_batch_norm()
     return net.to(map_location).eval()

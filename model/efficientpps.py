@@ -54,7 +54,7 @@ from torchvision.models.detection.roi_heads import paste_masks_in_image
 
 from monitorgen.labels import THING_IDS
 
-from .backbone import Backbone
+from .backbone import Backbone, fold_batch_norm
 from .config import EfficientPPSConfig, check_fusion
 from .fpn import TwoWayFPN
 from .fusion import fuse
@@ -105,8 +105,22 @@ class EfficientPPS(nn.Module):
         )
         self.register_buffer("image_mean", torch.tensor(self.backbone.image_mean).view(3, 1, 1), persistent=False)
         self.register_buffer("image_std", torch.tensor(self.backbone.image_std).view(3, 1, 1), persistent=False)
+        self.backbone_folded = False
         if c.channels_last:
             self.to(memory_format=torch.channels_last)
+
+    def fold_backbone_batch_norm(self) -> "EfficientPPS":
+        """Inference speed-up: fold the backbone's frozen BatchNorms into its convs (in place, same outputs).
+
+        The folded network has other parameter names, so it cannot be saved as a checkpoint; load, fold,
+        predict. Needs ``frozen_backbone_bn`` (trainable BN statistics cannot be folded while training).
+        """
+        if not self.config.frozen_backbone_bn:
+            raise ValueError("only a frozen-BN backbone can be folded (config.frozen_backbone_bn)")
+        if not self.backbone_folded:
+            fold_batch_norm(self.backbone)
+            self.backbone_folded = True
+        return self
 
     # --- input ----------------------------------------------------------------------------------------------
 

@@ -88,7 +88,7 @@ def _check(config: PredictConfig) -> None:
 def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
     """Run the checkpoint's network on every image and write the label PNGs (and overlays); returns the label paths."""
     _check(config)
-    net = checkpoint.load(config.checkpoint)
+    net = checkpoint.load(config.checkpoint, fold_batch_norm=True)
     written = []
     iterator = config.images
     if progress:

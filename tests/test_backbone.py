@@ -81,3 +81,24 @@ def test_lite0_state_dict_is_complete_and_a_bad_path_is_a_clear_error(tmp_path):
     assert state["conv_stem.weight"].shape == (32, 3, 3, 3) and state["classifier.weight"].shape == (1000, 1280)
     with pytest.raises(MonitorgenError, match="not found"):
         lite0_imagenet_state_dict(tmp_path / "missing.pth")
+
+
+@pytest.mark.parametrize("name", ["efficientnet_lite0", "efficientnet_b0"])
+def test_folding_the_frozen_batch_norms_keeps_the_features_and_removes_every_bn(name):
+    from model.backbone import fold_batch_norm
+
+    net = Backbone(name, pretrained=False).eval()
+    with torch.no_grad():  # give the BNs non-trivial statistics so the fold has something to do
+        for bn in (m for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)):
+            bn.running_mean.uniform_(-0.5, 0.5)
+            bn.running_var.uniform_(0.5, 2.0)
+            bn.weight.uniform_(0.5, 1.5)
+            bn.bias.uniform_(-0.2, 0.2)
+    x = torch.rand(1, 3, 64, 64)
+    with torch.no_grad():
+        reference = net(x)
+        assert fold_batch_norm(net) > 40
+        folded = net(x)
+    assert not any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm) for m in net.modules())
+    for r, f in zip(reference, folded):
+        assert torch.allclose(r, f, rtol=1e-4, atol=1e-4 * float(r.abs().max()))

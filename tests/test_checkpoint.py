@@ -56,3 +56,19 @@ def test_missing_or_foreign_files_are_one_line_errors(tmp_path):
     torch.save({"weights": torch.zeros(2)}, other)
     with pytest.raises(MonitorgenError, match="not an EfficientPPS checkpoint"):
         checkpoint.load(other)
+
+
+def test_folded_network_predicts_the_same_and_refuses_to_be_saved(tmp_path):
+    torch.manual_seed(0)
+    net = EfficientPPS(**{**TINY, "pretrained": True}).eval()
+    path = tmp_path / "net.pt"
+    checkpoint.save(path, net)
+    folded = checkpoint.load(path, fold_batch_norm=True)
+    assert folded.backbone_folded
+    images = [synthetic_scene(np.random.default_rng(1), 64, 64)[0]]
+    with torch.no_grad():
+        a, b = net(images)[0], folded(images)[0]
+    assert torch.allclose(a["scores"], b["scores"], atol=1e-4)
+    assert (a["semantic"] == b["semantic"]).float().mean() > 0.999
+    with pytest.raises(ValueError, match="folded"):
+        checkpoint.save(tmp_path / "again.pt", folded)
