@@ -2,8 +2,9 @@
 
 For each input image ``NAME.ext`` it writes, atomically, ``OUT/NAME.png`` (the label map, the project's label
 format via :class:`monitorgen.labels.LabelMap`) and ``OUT/NAME_overlay.png`` (a contact sheet: the image, then
-its semantic, instance and part overlays with the detections' boxes). All inputs are checked before anything
-is written. Uses the network through its checkpoint only; never imports capture, render or mask.
+its semantic, instance and part overlays with the detections' boxes). When two inputs share a file name (as
+``poses/*/textured_00.png`` do), every output is named ``PARENT_NAME`` instead. All inputs are checked before
+anything is written. Uses the network through its checkpoint only; never imports capture, render or mask.
 """
 
 from __future__ import annotations
@@ -75,14 +76,24 @@ def _check(config: PredictConfig) -> None:
         raise MonitorgenError("no input images given")
     if not Path(config.checkpoint).is_file():
         raise MonitorgenError(f"{config.checkpoint}: checkpoint not found")
-    stems: dict[str, Path] = {}
+    output_names(config.images)
     for path in config.images:
-        if path.stem in stems:
-            raise MonitorgenError(f"{path} and {stems[path.stem]} would write the same output name {path.stem}.png")
-        stems[path.stem] = path
         read_image(path)  # raises a one-line MonitorgenError for a missing or unreadable image
     if config.out.exists() and not config.out.is_dir():
         raise MonitorgenError(f"{config.out}: exists and is not a folder")
+
+
+def output_names(images: tuple[Path, ...]) -> list[str]:
+    """Output base names: the file stems, or ``PARENT_STEM`` for all when stems collide; else an error."""
+    for names in ([p.stem for p in images], [f"{p.parent.name}_{p.stem}" for p in images]):
+        if len(set(names)) == len(names):
+            return names
+    seen: dict[str, Path] = {}
+    for path, name in zip(images, names):
+        if name in seen:
+            raise MonitorgenError(f"{path} and {seen[name]} would write the same output name {name}.png")
+        seen[name] = path
+    raise AssertionError("unreachable")
 
 
 def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
@@ -95,12 +106,13 @@ def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
         from tqdm import tqdm
 
         iterator = tqdm(config.images, desc="predict", unit="image", file=sys.stderr)
+    names = dict(zip(config.images, output_names(config.images)))
     for path in iterator:
         image = read_image(path)
         label_map, output = predict_image(net, image, config.fusion)
-        target = config.out / f"{path.stem}.png"
+        target = config.out / f"{names[path]}.png"
         label_map.write(target)
         if config.overlays:
-            write_image(config.out / f"{path.stem}_overlay.png", overlay_sheet(image, label_map, output))
+            write_image(config.out / f"{names[path]}_overlay.png", overlay_sheet(image, label_map, output))
         written.append(target)
     return written

@@ -89,3 +89,13 @@ def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(files, tmp_path, ca
     lines = [line for line in result.output.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("Error:") and message in lines[0], result.output
     assert not out.exists()
+
+
+def test_output_names_take_the_parent_folder_when_file_names_collide(tmp_path):
+    from model.predict import output_names
+    from monitorgen.errors import MonitorgenError
+
+    assert output_names((tmp_path / "a/x.png", tmp_path / "b/y.png")) == ["x", "y"]
+    assert output_names((tmp_path / "pose_1/t.png", tmp_path / "pose_2/t.png")) == ["pose_1_t", "pose_2_t"]
+    with pytest.raises(MonitorgenError, match="same output name"):
+        output_names((tmp_path / "p/t.png", tmp_path / "p/t.jpg"))
