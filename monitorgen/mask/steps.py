@@ -60,15 +60,28 @@ def kmeans_plus_plus(samples: np.ndarray, clusters: int, rng: np.random.Generato
     """k-means++ seeding (Arthur and Vassilvitskii 2007): each new centre drawn with probability
     proportional to its squared distance from the centres chosen so far. ``samples``: N x 3 float."""
     samples = samples.astype(np.float64)
+    # Channel-major copy: the squared distances as three whole-row operations (numpy's reductions over a
+    # short last axis are slow); the same sums in the same order.
+    columns = np.ascontiguousarray(samples.T)
+
+    def sq_dist(centre: np.ndarray) -> np.ndarray:
+        diff = columns - centre[:, None]
+        diff *= diff
+        return diff.sum(0)
+
     centres = [samples[rng.integers(len(samples))]]
-    d2 = ((samples - centres[0]) ** 2).sum(1)
+    d2 = sq_dist(centres[0])
     for _ in range(1, clusters):
         total = d2.sum()
         if total <= 0:  # fewer distinct colours than clusters: repeat one (an empty cluster, harmless)
             centres.append(centres[-1])
             continue
-        centres.append(samples[rng.choice(len(samples), p=d2 / total)])
-        d2 = np.minimum(d2, ((samples - centres[-1]) ** 2).sum(1))
+        # ``rng.choice(len(samples), p=d2 / total)`` without its argument checks (most of its cost here):
+        # the same inverse-CDF draw from one uniform, so the same index for the same generator state.
+        cdf = (d2 / total).cumsum()
+        cdf /= cdf[-1]
+        centres.append(samples[int(cdf.searchsorted(rng.random(), side="right"))])
+        np.minimum(d2, sq_dist(centres[-1]), out=d2)
     return np.asarray(centres)
 
 
@@ -77,9 +90,12 @@ def _initial_centres(pixels: np.ndarray, clusters: int, rng: np.random.Generator
     return kmeans_plus_plus(pixels[idx].astype(np.float64), clusters, rng)
 
 
-def _nearest(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Index of the nearest centre of each point (squared Euclidean distance; ties to the lower index)."""
-    d = (points * points).sum(1)[:, None] - 2.0 * points @ centres.T + (centres * centres).sum(1)[None, :]
+def _nearest(points: np.ndarray, centres: np.ndarray, points_sq: np.ndarray | None = None) -> np.ndarray:
+    """Index of the nearest centre of each point (squared Euclidean distance; ties to the lower index).
+    ``points_sq``: the points' squared norms, when the caller has them already."""
+    if points_sq is None:
+        points_sq = (points * points).sum(1)
+    d = points_sq[:, None] - 2.0 * points @ centres.T + (centres * centres).sum(1)[None, :]
     return d.argmin(1).astype(np.int32)
 
 
@@ -123,31 +139,36 @@ def quantise_histogram(
     counts = np.bincount(code, minlength=1 << (3 * bits))
     occupied = np.flatnonzero(counts)
     w = counts[occupied].astype(np.float64)
+    # Bin code -> index among the occupied bins, so the per-bin sums below are short.
+    compact = np.zeros(counts.size, np.int32)
+    compact[occupied] = np.arange(len(occupied), dtype=np.int32)
     # Mean colour of each bin from a 2 x 2-strided sample (a quarter of the pixels; bins it misses take
     # their centre): the statistics move by a fraction of a level, the labels still cover every pixel.
     sample = image[::2, ::2].reshape(-1, 3)
-    scode = code.reshape(image.shape[:2])[::2, ::2].ravel()
-    scount = np.bincount(scode, minlength=counts.size)[occupied]
-    sums = np.stack([np.bincount(scode, weights=sample[:, c], minlength=counts.size)[occupied] for c in range(3)], 1)
+    scode = compact[code.reshape(image.shape[:2])[::2, ::2].ravel()]
+    scount = np.bincount(scode, minlength=len(occupied))
+    sums = np.stack([np.bincount(scode, weights=sample[:, c], minlength=len(occupied)) for c in range(3)], 1)
     centre = (np.stack([(occupied >> (2 * bits)) & ((1 << bits) - 1), (occupied >> bits) & ((1 << bits) - 1),
                         occupied & ((1 << bits) - 1)], 1) << shift) + (1 << shift) / 2.0
     points = np.where(scount[:, None] > 0, sums / np.maximum(scount, 1)[:, None], centre)
+    points_sq = (points * points).sum(1)
+    weighted = [w * points[:, c] for c in range(3)]
     # Same seeding as quantise_kmeans: the sample is drawn from the pixels, not from the bins.
     centres = _initial_centres(flat, clusters, rng)
     for _ in range(iterations):
-        assign = _nearest(points, centres)
+        assign = _nearest(points, centres, points_sq)
         new = centres.copy()
         mass = np.bincount(assign, weights=w, minlength=clusters)
         for c in range(3):
-            s = np.bincount(assign, weights=w * points[:, c], minlength=clusters)
+            s = np.bincount(assign, weights=weighted[c], minlength=clusters)
             new[:, c] = np.where(mass > 0, s / np.maximum(mass, 1e-12), centres[:, c])
         shift_max = np.abs(new - centres).max()
         centres = new
         if shift_max <= epsilon:
             break
-    lut = np.zeros(counts.size, np.int32)
-    lut[occupied] = _nearest(points, centres)
-    return Quantised(lut[code].reshape(image.shape[:2]), centres.astype(np.float32))
+    # Pixels take their bin's cluster: a look-up through the compact bin index.
+    lut = _nearest(points, centres, points_sq)
+    return Quantised(lut[compact[code]].reshape(image.shape[:2]), centres.astype(np.float32))
 
 
 def quantise_colours(image: np.ndarray, clusters: int, rng: np.random.Generator, method: str = "histogram",
@@ -176,10 +197,19 @@ def label_agreement(a: Quantised, b: Quantised) -> float:
 def in_hsv_range(hsv: np.ndarray, hue: tuple[int, int], saturation: tuple[int, int],
                  value: tuple[int, int]) -> np.ndarray:
     """Bool mask of HSV pixels (OpenCV 8-bit: hue 0..180) inside the ranges; a hue range with lo > hi wraps."""
-    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    if hsv.dtype != np.uint8 or hsv.ndim != 3:
+        h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+        lo, hi = hue
+        hue_ok = (h >= lo) & (h <= hi) if lo <= hi else (h >= lo) | (h <= hi)
+        return hue_ok & (s >= saturation[0]) & (s <= saturation[1]) & (v >= value[0]) & (v <= value[1])
+    # cv2.inRange tests the three bounds in one pass (several times faster than six numpy comparisons).
     lo, hi = hue
-    hue_ok = (h >= lo) & (h <= hi) if lo <= hi else (h >= lo) | (h <= hi)
-    return hue_ok & (s >= saturation[0]) & (s <= saturation[1]) & (v >= value[0]) & (v <= value[1])
+    (s0, s1), (v0, v1) = saturation, value
+    if lo <= hi:
+        out = cv2.inRange(hsv, (lo, s0, v0), (hi, s1, v1))
+    else:
+        out = cv2.inRange(hsv, (lo, s0, v0), (255, s1, v1)) | cv2.inRange(hsv, (0, s0, v0), (hi, s1, v1))
+    return out != 0  # inRange gives 0 / 255
 
 
 def hsv_segment(image: np.ndarray | Quantised, hue: tuple[int, int], saturation: tuple[int, int],
@@ -203,11 +233,11 @@ def outer_contours_filled(mask: np.ndarray, min_area: int = 0) -> tuple[np.ndarr
     pixels are dropped as noise).
     """
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    kept = [c for c in contours if _filled_area(c) >= min_area]
+    kept = [c for c in contours if _filled_area(c) >= min_area] if min_area > 0 else list(contours)
     out = np.zeros(mask.shape, np.uint8)
     if kept:
         cv2.drawContours(out, kept, -1, 1, thickness=cv2.FILLED)
-    return out.astype(bool), kept
+    return out.view(bool), kept
 
 
 def _filled_area(contour: np.ndarray) -> float:
@@ -219,19 +249,50 @@ def _filled_area(contour: np.ndarray) -> float:
 # --- step 4: object masks -------------------------------------------------------------------------------
 
 
+def components(mask: np.ndarray, connectivity: int = 8):
+    """``cv2.connectedComponentsWithStats`` of a mask (n, labels, stats), with the block-based labeller for
+    8-connectivity (Grana et al. 2010: about twice as fast as the default one with statistics; the same
+    labels, numbered in raster order of each region's first pixel)."""
+    m = mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
+    if connectivity == 8:
+        n, comp, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(m, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    else:
+        n, comp, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=connectivity)
+    return n, comp, stats
+
+
+def relabel(comp: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """``table[comp]`` (a per-label look-up), through ``cv2.LUT`` on 8-bit labels when there are at most
+    256 of them (several times faster than numpy's gather of int32 labels)."""
+    if len(table) <= 256 and table.min() >= 0 and table.max() <= 255:
+        lut = np.zeros(256, np.uint8)
+        lut[: len(table)] = table
+        return cv2.LUT(comp.astype(np.uint8), lut).astype(table.dtype, copy=False)
+    return table[comp]
+
+
 def object_masks(filled: np.ndarray, min_area: int = 0) -> tuple[np.ndarray, int]:
     """Step 4: one region per separate object (8-connected), as a label image 0 (none), 1..N, and N.
 
     Regions below ``min_area`` pixels are dropped; labels are renumbered 1..N in raster order of first pixel.
     """
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(filled.astype(np.uint8), connectivity=8)
+    n, comp, stats = components(filled)
+    big = stats[1:, cv2.CC_STAT_AREA] >= min_area
+    if big.all():  # nothing dropped: the labels are already 1..N
+        return comp, n - 1
     keep = np.zeros(n, np.int32)
-    k = 0
-    for i in range(1, n):
-        if stats[i, cv2.CC_STAT_AREA] >= min_area:
-            k += 1
-            keep[i] = k
-    return keep[comp], k
+    keep[1:][big] = np.arange(1, int(big.sum()) + 1, dtype=np.int32)
+    return relabel(comp, keep), int(big.sum())
+
+
+def drop_small(mask: np.ndarray, min_area: int) -> np.ndarray:
+    """``mask`` without its 8-connected regions smaller than ``min_area`` pixels (bool)."""
+    n, comp, stats = components(mask)
+    keep = (stats[:, cv2.CC_STAT_AREA] >= min_area).astype(np.uint8)
+    keep[0] = 0
+    if keep[1:].all():
+        return mask.astype(bool, copy=True)
+    return relabel(comp, keep).view(bool)
 
 
 # --- step 5: apply the mask -----------------------------------------------------------------------------
@@ -267,7 +328,7 @@ def fill_contours(shape: tuple[int, int], contours: list[np.ndarray]) -> np.ndar
 
 def largest_region(mask: np.ndarray) -> np.ndarray:
     """The largest 8-connected region of ``mask`` (empty stays empty)."""
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    n, comp, stats = components(mask)
     if n <= 1:
         return np.zeros(mask.shape, bool)
     return comp == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -280,7 +341,7 @@ def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: n
     """Among the regions of ``candidates`` that reach the outline of ``object_mask`` (and hold at least
     ``key_min_pixels`` of the ``key`` colour when given), the one of highest mean opacity; none when no
     region qualifies (the seal is out of frame)."""
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(candidates.astype(np.uint8), connectivity=8)
+    n, comp, stats = components(candidates)
     if n <= 1:
         return np.zeros(candidates.shape, bool)
     o8 = object_mask.astype(np.uint8)
@@ -408,13 +469,15 @@ def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, down
     take the weighted median)."""
     h, w = values.shape
     small = (max(1, w // downsample), max(1, h // downsample))
-    vs = cv2.resize(values * weights, small, interpolation=cv2.INTER_AREA)
+    vs = cv2.resize(cv2.multiply(values, weights), small, interpolation=cv2.INTER_AREA)
     ws = cv2.resize(weights, small, interpolation=cv2.INTER_AREA)
     s = max(1.0, sigma / downsample)
     num = cv2.GaussianBlur(vs, (0, 0), s, borderType=cv2.BORDER_REFLECT)
     den = cv2.GaussianBlur(ws, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-    fallback = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
-    out = np.where(den > 1e-4, num / np.maximum(den, 1e-6), fallback).astype(np.float32)
+    out = (num / np.maximum(den, 1e-6)).astype(np.float32)
+    empty = den <= 1e-4
+    if empty.any():  # the fallback (a median over the frame) only where no weight reaches
+        out[empty] = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
     return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
@@ -432,23 +495,30 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     the screen's HSV range, but its level falls smoothly, so it joins ring by ring; an object's edge is a
     step in opacity and never does. With ``return_background`` also returns the grown background mask.
     """
-    d = blue[..., 2].astype(np.float32) - black[..., 2].astype(np.float32)
+    d = pair_difference(blue, black)
     m = background.astype(np.float32)
     h, w = d.shape
-    if m.sum() < 16:  # no screen visible: the ideal monitor
+    count = cv2.countNonZero(m)
+    if count < 16:  # no screen visible: the ideal monitor
         level = np.full(d.shape, 255.0, np.float32)
         return (level, background.copy()) if return_background else level
     small = (max(1, w // downsample), max(1, h // downsample))
     d_s = cv2.resize(d, small, interpolation=cv2.INTER_AREA)
-    dm_s = cv2.resize(d * m, small, interpolation=cv2.INTER_AREA)
+    dm_s = cv2.resize(cv2.multiply(d, m), small, interpolation=cv2.INTER_AREA)
     m_s = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
     s = max(1.0, sigma / downsample)
-    fallback = float(np.median(d[background][:: max(1, int(m.sum()) // 20000)]))
+    fallback = []  # computed once, and only if some cell has no background within reach
 
     def fit() -> np.ndarray:
         num = cv2.GaussianBlur(dm_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
         den = cv2.GaussianBlur(m_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-        return np.maximum(np.where(den > 1e-4, num / np.maximum(den, 1e-6), fallback), 1.0).astype(np.float32)
+        level = num / np.maximum(den, 1e-6)
+        empty = den <= 1e-4
+        if empty.any():
+            if not fallback:
+                fallback.append(float(np.median(d[background][:: max(1, count // 20000)])))
+            level[empty] = fallback[0]
+        return np.maximum(level, 1.0).astype(np.float32)
 
     level_s = fit()
     grown = np.zeros(d_s.shape, bool)
@@ -480,10 +550,17 @@ def channel_max(image: np.ndarray) -> np.ndarray:
     return cv2.max(cv2.max(r, g), b)
 
 
+def pair_difference(blue: np.ndarray, black: np.ndarray) -> np.ndarray:
+    """``blue_B - black_B`` as float32 (blue channel of RGB frames), in one OpenCV pass."""
+    return cv2.subtract(cv2.extractChannel(blue, 2), cv2.extractChannel(black, 2), dtype=cv2.CV_32F)
+
+
 def opacity(blue: np.ndarray, black: np.ndarray, level: np.ndarray | float = 255.0) -> np.ndarray:
     """Per-pixel opacity ``alpha = 1 - (blue_B - black_B) / level`` in [0, 1] (float32; see module doc)."""
-    d = blue[..., 2].astype(np.float32) - black[..., 2].astype(np.float32)
-    return np.clip(1.0 - d / np.asarray(level, np.float32), 0.0, 1.0)
+    d = pair_difference(blue, black)
+    a = d / np.float32(level) if np.ndim(level) == 0 else cv2.divide(d, np.asarray(level, np.float32))
+    np.subtract(np.float32(1.0), a, out=a)
+    return np.clip(a, 0.0, 1.0, out=a)
 
 
 def own_colour(black: np.ndarray, alpha: np.ndarray, black_level: np.ndarray | float = 0.0,
