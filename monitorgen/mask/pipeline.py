@@ -86,19 +86,20 @@ class PlacedObject:
         return local @ rot.T + self.position
 
 
-def footprint(obj: PlacedObject, camera: Camera, margin: int) -> np.ndarray:
-    """Bool mask of the object's projected bounding box (convex hull of its corners), dilated by ``margin``."""
-    out = np.zeros((camera.height, camera.width), np.uint8)
+def footprint(obj: PlacedObject, camera: Camera, margin: int, out: np.ndarray | None = None,
+              value: int = 1) -> np.ndarray:
+    """Bool mask of the object's projected bounding box (convex hull of its corners), dilated by ``margin``;
+    or, given ``out`` (uint8), the footprint drawn into it with ``value`` (and ``out`` returned)."""
+    target = np.zeros((camera.height, camera.width), np.uint8) if out is None else out
     uv, front = camera.project(obj.corners())
-    if front.sum() < 3:
-        return out.astype(bool)
-    hull = cv2.convexHull(np.rint(uv[front]).astype(np.int32))
-    cv2.fillConvexPoly(out, hull, 1)
-    if margin > 0:
-        # A thick outline with round joins adds a disc of radius margin along the hull: the dilation by a
-        # disc, drawn instead of computed.
-        cv2.polylines(out, [hull], True, 1, thickness=2 * margin + 1)
-    return out.astype(bool)
+    if front.sum() >= 3:
+        hull = cv2.convexHull(np.rint(uv[front]).astype(np.int32))
+        cv2.fillConvexPoly(target, hull, value)
+        if margin > 0:
+            # A thick outline with round joins adds a disc of radius margin along the hull: the dilation by
+            # a disc, drawn instead of computed.
+            cv2.polylines(target, [hull], True, value, thickness=2 * margin + 1)
+    return target.view(bool) if out is None else target
 
 
 @dataclass
@@ -138,7 +139,9 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     h, w = blue.shape[:2]
     f = max(1, config.screen_scale)
     blue_q = cv2.resize(blue_c, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else blue_c
-    black_q = cv2.resize(black_c, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else black_c
+    # Of the black frame only the blue channel is needed here (the pair difference).
+    black_b = cv2.extractChannel(black_c, 2)
+    black_q = cv2.resize(black_b, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else black_b
     q = steps.quantise_colours(blue_q, config.clusters, rng, config.quantiser, config.kmeans_iterations,
                                config.kmeans_epsilon, config.histogram_bits)
     # HSV of the K cluster colours only (the point of quantising): the screen's own median saturation and
@@ -147,7 +150,7 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     weight = np.bincount(q.labels.ravel(), minlength=len(q.centres))
     lo, hi = config.screen_hue
     blue_hue = (hsv_c[:, 0] >= lo) & (hsv_c[:, 0] <= hi) & (weight > 0)
-    d = blue_q[..., 2].astype(np.float32) - black_q[..., 2].astype(np.float32)
+    d = cv2.subtract(cv2.extractChannel(blue_q, 2), black_q, dtype=cv2.CV_32F)
     if blue_hue.any():
         sat = _weighted_median(hsv_c[blue_hue, 1], weight[blue_hue])
         val = _weighted_median(hsv_c[blue_hue, 2], weight[blue_hue])
@@ -160,13 +163,12 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     else:
         screen = np.zeros(d.shape, bool)
     if f > 1:
-        screen = cv2.resize(screen.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
+        screen = cv2.resize(screen.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
     if config.opacity_screen == "estimated":
         # Only large screen regions seed the level: a speck of "screen" inside an object (one cluster's
         # stray pixels) would pull the level down to the object's and let the growth eat it.
-        seed = cv2.erode(screen.astype(np.uint8), _disc(1)).astype(bool)
-        seed, _ = steps.object_masks(seed, config.min_seed_area)
-        seed = seed > 0
+        seed = cv2.erode(screen.view(np.uint8), _disc(1)).view(bool)
+        seed = steps.drop_small(seed, config.min_seed_area)
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                                iterations=config.opacity_iterations,
                                                reject=config.opacity_reject, return_background=True)
@@ -194,10 +196,22 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
 
 
 def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    ys, xs = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    x, y, bw, bh = cv2.boundingRect(mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8))
     h, w = mask.shape
-    return (slice(max(0, ys[0] - margin), min(h, ys[-1] + margin + 1)),
-            slice(max(0, xs[0] - margin), min(w, xs[-1] + margin + 1)))
+    return (slice(max(0, y - margin), min(h, y + bh + margin)),
+            slice(max(0, x - margin), min(w, x + bw + margin)))
+
+
+def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.ndarray:
+    """(n + 1) x (n_placed + 1) int64 pixel counts of region r (0: none) in footprint i (0: none)."""
+    cells = (n + 1) * (n_placed + 1)
+    if cells <= 256 and feet.dtype == np.uint8:
+        # Both label images fit 8 bits: the joint histogram of one 8-bit image (cv2.calcHist).
+        pair = comp.astype(np.uint8) * np.uint8(n_placed + 1) + feet  # < 256: no wrap-around
+        hist = cv2.calcHist([pair], [0], None, [256], [0, 256]).ravel()[:cells]
+        return np.rint(hist).astype(np.int64).reshape(n + 1, n_placed + 1)
+    pair = comp.astype(np.int64) * (n_placed + 1) + feet
+    return np.bincount(pair.ravel(), minlength=cells).reshape(n + 1, n_placed + 1)
 
 
 def mask_pose(
@@ -223,17 +237,23 @@ def mask_pose(
     threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
     # Footprints as one label image (placed objects do not overlap in training scenes; where two
     # dilated footprints meet, the later one wins the few shared pixels).
-    feet = np.zeros((h, w), np.int32)
-    for i, o in enumerate(placed):
-        feet[footprint(o, camera, cfg.footprint_margin)] = i + 1
+    if len(placed) < 255:
+        feet = np.zeros((h, w), np.uint8)
+        for i, o in enumerate(placed):
+            footprint(o, camera, cfg.footprint_margin, out=feet, value=i + 1)
+    else:
+        feet = np.zeros((h, w), np.int32)
+        for i, o in enumerate(placed):
+            feet[footprint(o, camera, cfg.footprint_margin)] = i + 1
     void = _void_region(alpha_s, feet > 0, cfg)
 
     # Steps 3-4: object candidates by opacity; steps 5-6: the black frame inside the non-screen pixels:
     # the object's own light above the screen's (black level, glare) confirms a faint region.
     candidate = (alpha_s >= threshold) & ~void
     light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma)
-    own_light = steps.channel_max(black_c).astype(np.float32) - light_level
-    masked = steps.apply_mask(own_light, ~screen & ~void)
+    own_light = cv2.subtract(steps.channel_max(black_c), light_level, dtype=cv2.CV_32F)
+    # Step 5 (apply_mask, in one OpenCV copy): the own light where the blue frame shows no screen.
+    masked = cv2.copyTo(own_light, (~screen & ~void).view(np.uint8), np.zeros_like(own_light))
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
     candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
     filled, _ = steps.outer_contours_filled(candidate, cfg.min_object_area)
@@ -244,8 +264,7 @@ def mask_pose(
     comp, n = steps.object_masks(refined, cfg.min_object_area)
 
     # Instances and classes: each region goes to the placed object whose footprint it overlaps most.
-    pair = comp.astype(np.int64) * (len(placed) + 1) + feet
-    overlap = np.bincount(pair.ravel(), minlength=(n + 1) * (len(placed) + 1)).reshape(n + 1, len(placed) + 1)
+    overlap = _overlaps(comp, n, feet, len(placed))
     sizes = overlap.sum(axis=1)  # pixels per region
     overlap[:, 0] = 0  # outside every footprint
     region_owner = np.where(overlap.max(axis=1) > 0, overlap.argmax(axis=1) - 1, -1)
@@ -257,10 +276,11 @@ def mask_pose(
         if region_owner[r] >= 0:
             sem_of[r] = placed[region_owner[r]].class_id
             inst_of[r] = placed[region_owner[r]].instance
-    semantic = np.where(void, L.VOID, L.TABLE).astype(np.uint8)
-    obj_sem = sem_of[comp]
-    semantic = np.where(obj_sem > 0, obj_sem, semantic)
-    instance = inst_of[comp]
+    # Regions never lie on void (refined excludes it): table where no object, void on top.
+    semantic = steps.relabel(comp, np.where(sem_of > 0, sem_of, L.TABLE).astype(np.uint8))
+    np.copyto(semantic, np.uint8(L.VOID), where=void)
+    objects = steps.relabel(comp, (sem_of > 0).astype(np.uint8)).view(bool)
+    instance = steps.relabel(comp, inst_of)
     part = np.zeros((h, w), np.uint8)
     instances = []
     owners = sorted({int(k) for k in region_owner[1:] if k >= 0}, key=lambda i: placed[i].instance)
@@ -272,10 +292,9 @@ def mask_pose(
         if ranges:
             # Step 8 on the object's bounding box only.
             if owner_map is None:
-                owner_map = region_owner.astype(np.int16)[comp]
-            m_full = owner_map == k
-            ys, xs = _bbox(m_full, 4)
-            m = m_full[ys, xs]
+                owner_map = steps.relabel(comp, (region_owner + 1).astype(np.int32))
+            ys, xs = _bbox(owner_map == k + 1, 4)
+            m = owner_map[ys, xs] == k + 1
             hsv_own = cv2.cvtColor(steps.own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
                                    cv2.COLOR_RGB2HSV)
             ppmm = pixels_per_mm(obj, camera)
@@ -285,9 +304,8 @@ def mask_pose(
             part[ys, xs][m] = sub[m]
         instances.append(Instance(obj.instance, obj.class_id, int(sizes[regions].sum()), k))
 
-    objects = obj_sem > 0
-    near = cv2.dilate(objects.astype(np.uint8), _disc(1)).astype(bool)
-    matte = np.where(near, alpha, 0.0).astype(np.float32)
+    near = cv2.dilate(objects.view(np.uint8), _disc(1))
+    matte = cv2.copyTo(alpha, near, np.zeros_like(alpha))
     return PoseMasks(L.LabelMap(semantic, instance, part), matte, instances, dropped)
 
 
