@@ -409,16 +409,17 @@ def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.
 
 def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.ndarray:
     band = cfg.edge_band
-    f8 = filled.astype(np.uint8)
+    f8 = filled.view(np.uint8)
     start = cfg.edge_ring_start
-    ring_in = (cv2.erode(f8, _disc(start)).astype(bool) & ~cv2.erode(f8, _disc(start + band)).astype(bool))
-    ring_in = ring_in.astype(np.float32)
-    num = cv2.GaussianBlur(alpha * ring_in, (0, 0), band)
+    inner = cv2.erode(f8, _disc(start))
+    ring_in = cv2.subtract(inner, cv2.erode(f8, _disc(start + band))).astype(np.float32)
+    num = cv2.GaussianBlur(cv2.multiply(alpha, ring_in), (0, 0), band)
     den = cv2.GaussianBlur(ring_in, (0, 0), band)
-    plateau = np.where(den > 1e-3, num / np.maximum(den, 1e-6), 0.0)
-    outer = cv2.dilate(f8, _disc(band)).astype(bool)
-    edge = outer & ~cv2.erode(f8, _disc(2)).astype(bool)
-    keep = alpha >= cfg.edge_fraction * plateau
-    out = (filled & ~edge) | (edge & keep & (plateau > 0))
+    plateau = cv2.divide(num, np.maximum(den, np.float32(1e-6)))
+    outer = cv2.dilate(f8, _disc(band)).view(bool)
+    core = inner if start == 2 else cv2.erode(f8, _disc(2))
+    edge = outer & ~core.view(bool)
+    keep = (alpha >= cfg.edge_fraction * plateau) & (den > 1e-3) & (plateau > 0)
+    out = (filled & ~edge) | (edge & keep)
     out, _ = steps.outer_contours_filled(out, cfg.min_object_area)
     return out

@@ -464,9 +464,22 @@ def part_regions(
 # --- opacity --------------------------------------------------------------------------------------------
 
 
-def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, downsample: int) -> np.ndarray:
+def masked_median_u8(values: np.ndarray, mask: np.ndarray) -> float:
+    """``np.median(values[mask])`` of uint8 ``values``, from their 256-bin histogram (no sort, no copy)."""
+    hist = cv2.calcHist([values], [0], mask.view(np.uint8), [256], [0, 256]).ravel()
+    cum = np.cumsum(hist)
+    n = int(round(cum[-1]))
+    if n == 0:
+        return 0.0
+    # The sorted sample's elements (n - 1) // 2 and n // 2 (the same one when n is odd), averaged.
+    lo, hi = np.searchsorted(cum, [(n - 1) // 2 + 1, n // 2 + 1])
+    return (float(lo) + float(hi)) / 2.0
+
+
+def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, downsample: int,
+                     median: float | None = None) -> np.ndarray:
     """``blur(v * w) / blur(w)`` at 1/``downsample`` resolution, resized back (NaN-free: unweighted areas
-    take the weighted median)."""
+    take the weighted median, or ``median`` when the caller knows it)."""
     h, w = values.shape
     small = (max(1, w // downsample), max(1, h // downsample))
     vs = cv2.resize(cv2.multiply(values, weights), small, interpolation=cv2.INTER_AREA)
@@ -477,7 +490,9 @@ def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, down
     out = (num / np.maximum(den, 1e-6)).astype(np.float32)
     empty = den <= 1e-4
     if empty.any():  # the fallback (a median over the frame) only where no weight reaches
-        out[empty] = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
+        if median is None:
+            median = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
+        out[empty] = median
     return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
@@ -540,7 +555,9 @@ def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 1
                      downsample: int = 4) -> np.ndarray:
     """The black frame's own light (black level, glare) at every pixel (max over channels), filled in
     under the objects from the ``background`` pixels around them (normalised convolution)."""
-    return _normalised_blur(channel_max(black).astype(np.float32), background.astype(np.float32), sigma, downsample)
+    light = channel_max(black)
+    return _normalised_blur(light.astype(np.float32), background.astype(np.float32), sigma, downsample,
+                            median=masked_median_u8(light, background) if background.any() else 0.0)
 
 
 def channel_max(image: np.ndarray) -> np.ndarray:
