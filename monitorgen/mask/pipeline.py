@@ -372,17 +372,20 @@ def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: 
     (a hanging lug's hole) is real and opens again: its lower quartile of opacity is within the screen's
     noise of zero. Holes with opacity (a clear film, however faint) stay closed."""
     holes = filled & ~candidate
-    if not holes.any():
+    # A hole whose lower quartile lies below the noise holds pixels below it: holes without any such
+    # pixel cannot open, and usually no hole has one (the test is then one comparison).
+    tau = max(noise, 0.005)
+    low = holes & (alpha < tau)
+    if not low.any():
         return filled
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
+    _, comp = cv2.connectedComponents(holes.view(np.uint8), connectivity=4)
     out = filled.copy()
-    for i in range(1, n):
-        x, y, w, h, area = stats[i]
-        if area < cfg.min_part_area:
+    for i in np.unique(comp[low]):
+        m = comp == i
+        if int(np.count_nonzero(m)) < cfg.min_part_area:
             continue
-        m = comp[y : y + h, x : x + w] == i
-        if float(np.percentile(alpha[y : y + h, x : x + w][m], 25)) < max(noise, 0.005):
-            out[y : y + h, x : x + w][m] = False
+        if float(np.percentile(alpha[m], 25)) < tau:
+            out[m] = False
     return out
 
 

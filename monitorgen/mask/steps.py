@@ -137,7 +137,7 @@ def quantise_histogram(
     r, g, b = cv2.split(image >> shift if shift else image)
     code = ((r.astype(np.int32) << (2 * bits)) | (g.astype(np.int32) << bits) | b).ravel()
     counts = np.bincount(code, minlength=1 << (3 * bits))
-    occupied = np.flatnonzero(counts)
+    occupied = np.flatnonzero(counts > 0)  # (on the bool array: several times faster)
     w = counts[occupied].astype(np.float64)
     # Bin code -> index among the occupied bins, so the per-bin sums below are short.
     compact = np.zeros(counts.size, np.int32)
