@@ -416,8 +416,7 @@ def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig)
     start = cfg.edge_ring_start
     inner = cv2.erode(f8, _disc(start))
     ring_in = cv2.subtract(inner, cv2.erode(f8, _disc(start + band))).astype(np.float32)
-    num = cv2.GaussianBlur(cv2.multiply(alpha, ring_in), (0, 0), band)
-    den = cv2.GaussianBlur(ring_in, (0, 0), band)
+    num, den = _smooth_pair(cv2.multiply(alpha, ring_in), ring_in, band)
     plateau = cv2.divide(num, np.maximum(den, np.float32(1e-6)))
     outer = cv2.dilate(f8, _disc(band)).view(bool)
     core = inner if start == 2 else cv2.erode(f8, _disc(2))
@@ -426,3 +425,22 @@ def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig)
     out = (filled & ~edge) | (edge & keep)
     out, _ = steps.outer_contours_filled(out, cfg.min_object_area)
     return out
+
+
+def _smooth_pair(num: np.ndarray, den: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian blurs (``sigma`` px) of a normalised convolution's two terms, computed at half resolution
+    (2 x 2 means, a Gaussian of sigma / 2, bilinear back; a quarter of the pixels): the ratio is a local
+    mean over a window several pixels wide, which sampling every other pixel changes by a small fraction
+    of its range (measured: the labels of the four captures of docs/mask.md move by under 0.05 %)."""
+    h, w = num.shape
+    if sigma < 2 or min(h, w) < 8:
+        return cv2.GaussianBlur(num, (0, 0), sigma), cv2.GaussianBlur(den, (0, 0), sigma)
+    ph, pw = h % 2, w % 2  # an even size keeps the 2 x 2 means on OpenCV's fast integer-factor path
+    out = []
+    for x in (num, den):
+        if ph or pw:
+            x = cv2.copyMakeBorder(x, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
+        small = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        small = cv2.GaussianBlur(small, (0, 0), sigma / 2)
+        out.append(cv2.resize(small, (x.shape[1], x.shape[0]), interpolation=cv2.INTER_LINEAR)[:h, :w])
+    return out[0], out[1]
