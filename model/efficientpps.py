@@ -38,7 +38,9 @@ per image, at that image's input size ``H x W``:
   (``Float[N, 1, H, W]``, probabilities pasted into the image): all detections above
   ``config.box_score_thresh``, as torchvision's Mask R-CNN returns them
 
-This module is the short meta-architecture only; each part lives in its own module.
+For inference only, ``net.fold_backbone_batch_norm()`` folds the frozen backbone BN into its convs (same
+outputs, ~1.2x faster on CPU; a folded net cannot be saved). This module is the short meta-architecture only;
+each part lives in its own module.
 """
 
 from __future__ import annotations
