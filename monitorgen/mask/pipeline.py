@@ -250,8 +250,9 @@ def mask_pose(
     # Steps 3-4: object candidates by opacity; steps 5-6: the black frame inside the non-screen pixels:
     # the object's own light above the screen's (black level, glare) confirms a faint region.
     candidate = (alpha_s >= threshold) & ~void
-    light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma)
-    own_light = cv2.subtract(steps.channel_max(black_c), light_level, dtype=cv2.CV_32F)
+    black_value = steps.channel_max(black_c)
+    light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma, light=black_value)
+    own_light = cv2.subtract(black_value, light_level, dtype=cv2.CV_32F)
     # Step 5 (apply_mask, in one OpenCV copy): the own light where the blue frame shows no screen.
     masked = cv2.copyTo(own_light, (~screen & ~void).view(np.uint8), np.zeros_like(own_light))
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value

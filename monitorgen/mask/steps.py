@@ -552,19 +552,22 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
 
 
 def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
-                     downsample: int = 4) -> np.ndarray:
+                     downsample: int = 4, light: np.ndarray | None = None) -> np.ndarray:
     """The black frame's own light (black level, glare) at every pixel (max over channels), filled in
-    under the objects from the ``background`` pixels around them (normalised convolution)."""
-    light = channel_max(black)
+    under the objects from the ``background`` pixels around them (normalised convolution). ``light``:
+    ``channel_max(black)``, when the caller has it."""
+    light = channel_max(black) if light is None else light
     return _normalised_blur(light.astype(np.float32), background.astype(np.float32), sigma, downsample,
                             median=masked_median_u8(light, background) if background.any() else 0.0)
 
 
 def channel_max(image: np.ndarray) -> np.ndarray:
-    """Per-pixel maximum over the colour channels (``cv2.max`` of the split planes: numpy's
-    ``max(axis=2)`` over an interleaved array is several times slower)."""
-    r, g, b = cv2.split(image)
-    return cv2.max(cv2.max(r, g), b)
+    """Per-pixel maximum over the colour channels: the V plane of OpenCV's 8-bit HSV conversion, which is
+    exactly ``max(R, G, B)`` (one vectorised pass; numpy's ``max(axis=2)`` over an interleaved array is
+    some thirty times slower, splitting the planes and ``cv2.max`` three times)."""
+    if image.dtype != np.uint8:
+        return image.max(axis=2)
+    return cv2.extractChannel(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), 2)
 
 
 def pair_difference(blue: np.ndarray, black: np.ndarray) -> np.ndarray:
