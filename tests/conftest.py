@@ -70,3 +70,16 @@ def capture_256(tmp_path_factory) -> Path:
     something (at 128 px its nozzle is 2-3 blurred pixels)."""
     return make_tiny_capture(tmp_path_factory.mktemp("capture_256") / "capture", clean=False,
                              size=256, poses=3, textures=1)
+
+
+@pytest.fixture
+def torch_one_thread():
+    """Tiny networks gain nothing from threads, and one thread keeps them fast on a busy shared machine.
+
+    Use with ``pytestmark = pytest.mark.usefixtures("torch_one_thread")``."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -12,14 +12,7 @@ TINY = dict(pretrained=False, fpn_channels=16, head_channels=16, input_size=None
             box_representation_size=32, instance_score_thresh=0.0, box_score_thresh=0.0)
 
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny networks gain nothing from threads, and one thread keeps them fast on a busy shared machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def test_round_trip_gives_identical_outputs(tmp_path):

@@ -10,13 +10,7 @@ from model.heads.semantic import DPC, DPC_DILATIONS, SemanticHead
 from model.losses import top_k_cross_entropy
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny networks gain nothing from threads, and one thread keeps them fast on a busy shared machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 C = 16
