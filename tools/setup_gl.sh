@@ -11,7 +11,13 @@ esac
 missing=0
 for l in $libs; do ldconfig -p 2>/dev/null | grep -q "$l" || missing=1; done
 # Mesa's software rasteriser lives in the DRI drivers; EGL without it finds no device.
-if [ "$backend" = egl ] && ! ls /usr/lib/*/dri/swrast_dri.so /usr/lib/*/dri/kms_swrast_dri.so /usr/lib/*/dri/libdril_dri.so >/dev/null 2>&1; then missing=1; fi
+if [ "$backend" = egl ]; then
+  dri=0
+  for f in /usr/lib/*/dri/swrast_dri.so /usr/lib/*/dri/kms_swrast_dri.so /usr/lib/*/dri/libdril_dri.so /usr/lib/dri/swrast_dri.so; do
+    [ -e "$f" ] && dri=1
+  done
+  [ "$dri" = 1 ] || missing=1
+fi
 [ "$missing" = 0 ] && exit 0
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   echo "setup: installing headless GL libraries for MUJOCO_GL=$backend: $pkgs"
