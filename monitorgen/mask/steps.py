@@ -482,8 +482,11 @@ def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, down
     take the weighted median, or ``median`` when the caller knows it)."""
     h, w = values.shape
     small = (max(1, w // downsample), max(1, h // downsample))
-    vs = cv2.resize(cv2.multiply(values, weights), small, interpolation=cv2.INTER_AREA)
-    ws = cv2.resize(weights, small, interpolation=cv2.INTER_AREA)
+    if small == (w // downsample, h // downsample) and w % downsample == 0 and h % downsample == 0:
+        vs, ws = area_mean(cv2.multiply(values, weights), downsample), area_mean(weights, downsample)
+    else:
+        vs = cv2.resize(cv2.multiply(values, weights), small, interpolation=cv2.INTER_AREA)
+        ws = cv2.resize(weights, small, interpolation=cv2.INTER_AREA)
     s = max(1.0, sigma / downsample)
     num = cv2.GaussianBlur(vs, (0, 0), s, borderType=cv2.BORDER_REFLECT)
     den = cv2.GaussianBlur(ws, (0, 0), s, borderType=cv2.BORDER_REFLECT)
@@ -496,6 +499,22 @@ def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, down
     return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
+def area_mean(image: np.ndarray, factor: int) -> np.ndarray:
+    """Means of ``factor`` x ``factor`` blocks (``cv2.INTER_AREA``). For a power-of-two factor on a size it
+    divides, as repeated halvings with ``INTER_LINEAR`` (at scale 1/2 exactly the 2 x 2 mean, on OpenCV's
+    fast path: some three times faster for float images; bit-identical on integer-valued images)."""
+    if factor <= 1:
+        return image
+    h, w = image.shape[:2]
+    if factor & (factor - 1) == 0 and h % factor == 0 and w % factor == 0:
+        out = image
+        while factor > 1:
+            h, w, factor = h // 2, w // 2, factor // 2
+            out = cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
+        return out
+    return cv2.resize(image, (max(1, w // factor), max(1, h // factor)), interpolation=cv2.INTER_AREA)
+
+
 def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
                  downsample: int = 4, iterations: int = 0, reject: float = 0.05,
                  return_background: bool = False):
@@ -504,23 +523,35 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
     pixels fills the object regions from the screen around them and follows a smooth brightness gradient
     or glare. Computed at 1/``downsample`` resolution (the field is smooth), then resized back.
+    ``background`` may be given at 1/k of the frames' resolution (k dividing ``downsample``: the screen
+    mask of a half-resolution HSV segmentation), each of its pixels standing for a k x k block.
 
     ``iterations`` > 0 grows the background: cells whose opacity against the current level is below
     ``reject`` join it and the level is fitted again. A glare spot washes the blue frame's colour out of
     the screen's HSV range, but its level falls smoothly, so it joins ring by ring; an object's edge is a
-    step in opacity and never does. With ``return_background`` also returns the grown background mask.
+    step in opacity and never does. With ``return_background`` also returns the grown background mask
+    (full resolution).
     """
     d = pair_difference(blue, black)
-    m = background.astype(np.float32)
     h, w = d.shape
-    count = cv2.countNonZero(m)
+    k = max(1, h // background.shape[0])
+    if k > 1 and (background.shape[0] * k != h or background.shape[1] * k != w or downsample % k):
+        raise ValueError(f"background {background.shape} is no 1/k subsampling of {d.shape} dividing {downsample}")
+
+    def full(mask: np.ndarray) -> np.ndarray:
+        return cv2.resize(mask.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool) if k > 1 else mask
+
+    count = cv2.countNonZero(background.view(np.uint8)) * k * k
     if count < 16:  # no screen visible: the ideal monitor
         level = np.full(d.shape, 255.0, np.float32)
-        return (level, background.copy()) if return_background else level
+        return (level, full(background).copy()) if return_background else level
     small = (max(1, w // downsample), max(1, h // downsample))
-    d_s = cv2.resize(d, small, interpolation=cv2.INTER_AREA)
-    dm_s = cv2.resize(cv2.multiply(d, m), small, interpolation=cv2.INTER_AREA)
-    m_s = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
+    m = background.astype(np.float32)
+    d_k = area_mean(d, k)
+    # d * m block-averaged: m is constant on each k x k block, so it is the block mean times m.
+    d_s = area_mean(d_k, downsample // k)
+    dm_s = area_mean(cv2.multiply(d_k, m), downsample // k)
+    m_s = area_mean(m, downsample // k)
     s = max(1.0, sigma / downsample)
     fallback = []  # computed once, and only if some cell has no background within reach
 
@@ -531,7 +562,7 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         empty = den <= 1e-4
         if empty.any():
             if not fallback:
-                fallback.append(float(np.median(d[background][:: max(1, count // 20000)])))
+                fallback.append(float(np.median(d[full(background)][:: max(1, count // 20000)])))
             level[empty] = fallback[0]
         return np.maximum(level, 1.0).astype(np.float32)
 
@@ -547,8 +578,8 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     level = cv2.resize(level_s, (w, h), interpolation=cv2.INTER_LINEAR)
     if not return_background:
         return level
-    up = cv2.resize(grown.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
-    return level, background | up
+    up = cv2.resize(grown.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
+    return level, full(background) | up
 
 
 def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
