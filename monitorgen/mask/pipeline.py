@@ -417,31 +417,34 @@ def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig)
     start = cfg.edge_ring_start
     inner = cv2.erode(f8, _disc(start))
     ring_in = cv2.subtract(inner, cv2.erode(f8, _disc(start + band))).astype(np.float32)
-    num, den = _smooth_pair(cv2.multiply(alpha, ring_in), ring_in, band)
-    plateau = cv2.divide(num, np.maximum(den, np.float32(1e-6)))
+    plateau = _ring_mean(cv2.multiply(alpha, ring_in), ring_in, band)
     outer = cv2.dilate(f8, _disc(band)).view(bool)
     core = inner if start == 2 else cv2.erode(f8, _disc(2))
     edge = outer & ~core.view(bool)
-    keep = (alpha >= cfg.edge_fraction * plateau) & (den > 1e-3) & (plateau > 0)
+    keep = (alpha >= cfg.edge_fraction * plateau) & (plateau > 0)
     out = (filled & ~edge) | (edge & keep)
     out, _ = steps.outer_contours_filled(out, cfg.min_object_area)
     return out
 
 
-def _smooth_pair(num: np.ndarray, den: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """Gaussian blurs (``sigma`` px) of a normalised convolution's two terms, computed at half resolution
-    (2 x 2 means, a Gaussian of sigma / 2, bilinear back; a quarter of the pixels): the ratio is a local
-    mean over a window several pixels wide, which sampling every other pixel changes by a small fraction
-    of its range (measured: the labels of the four captures of docs/mask.md move by under 0.05 %)."""
+def _ring_mean(num: np.ndarray, den: np.ndarray, sigma: float, min_weight: float = 1e-3) -> np.ndarray:
+    """The normalised convolution ``blur(num) / blur(den)`` (Gaussian of ``sigma`` px; 0 where the
+    blurred weight is below ``min_weight``), computed at half resolution (2 x 2 means, a Gaussian of
+    sigma / 2) and resized back bilinearly: a local mean over a window several pixels wide, which
+    sampling every other pixel changes by a small fraction of its range (measured: the labels of the
+    four captures of docs/mask.md move by under 0.05 % of their pixels, quality unchanged)."""
     h, w = num.shape
     if sigma < 2 or min(h, w) < 8:
-        return cv2.GaussianBlur(num, (0, 0), sigma), cv2.GaussianBlur(den, (0, 0), sigma)
+        n, d = cv2.GaussianBlur(num, (0, 0), sigma), cv2.GaussianBlur(den, (0, 0), sigma)
+        return np.where(d > min_weight, n / np.maximum(d, 1e-6), 0.0).astype(np.float32)
     ph, pw = h % 2, w % 2  # an even size keeps the 2 x 2 means on OpenCV's fast integer-factor path
-    out = []
+    small = []
     for x in (num, den):
         if ph or pw:
             x = cv2.copyMakeBorder(x, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
-        small = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
-        small = cv2.GaussianBlur(small, (0, 0), sigma / 2)
-        out.append(cv2.resize(small, (x.shape[1], x.shape[0]), interpolation=cv2.INTER_LINEAR)[:h, :w])
-    return out[0], out[1]
+        x = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        small.append(cv2.GaussianBlur(x, (0, 0), sigma / 2))
+    n, d = small
+    ratio = cv2.divide(n, np.maximum(d, np.float32(1e-6)))
+    ratio[d <= min_weight] = 0.0
+    return cv2.resize(ratio, (w + pw, h + ph), interpolation=cv2.INTER_LINEAR)[:h, :w]

@@ -476,10 +476,22 @@ def masked_median_u8(values: np.ndarray, mask: np.ndarray) -> float:
     return (float(lo) + float(hi)) / 2.0
 
 
+def _masked_median_levels(values: np.ndarray, mask: np.ndarray) -> float:
+    """``np.median(values[mask])`` of integer-valued float ``values`` in [-255, 255] (a pair difference),
+    from their histogram: no gather, no sort."""
+    hist = cv2.calcHist([values], [0], mask.view(np.uint8), [511], [-255.0, 256.0]).ravel()
+    cum = np.cumsum(hist)
+    n = int(round(cum[-1]))
+    if n == 0:
+        return 0.0
+    lo, hi = np.searchsorted(cum, [(n - 1) // 2 + 1, n // 2 + 1])
+    return (float(lo) + float(hi)) / 2.0 - 255.0
+
+
 def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, downsample: int,
-                     median: float | None = None) -> np.ndarray:
+                     median=None) -> np.ndarray:
     """``blur(v * w) / blur(w)`` at 1/``downsample`` resolution, resized back (NaN-free: unweighted areas
-    take the weighted median, or ``median`` when the caller knows it)."""
+    take the weighted median; ``median``: a function giving it faster, called only when needed)."""
     h, w = values.shape
     small = (max(1, w // downsample), max(1, h // downsample))
     if small == (w // downsample, h // downsample) and w % downsample == 0 and h % downsample == 0:
@@ -494,8 +506,9 @@ def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, down
     empty = den <= 1e-4
     if empty.any():  # the fallback (a median over the frame) only where no weight reaches
         if median is None:
-            median = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
-        out[empty] = median
+            out[empty] = float(np.median(values[weights > 0])) if (weights > 0).any() else 0.0
+        else:
+            out[empty] = median()
     return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
@@ -561,8 +574,10 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         level = num / np.maximum(den, 1e-6)
         empty = den <= 1e-4
         if empty.any():
-            if not fallback:
-                fallback.append(float(np.median(d[full(background)][:: max(1, count // 20000)])))
+            if not fallback:  # the median pair difference of the background, from every 4th pixel
+                grid = full(background)[::4, ::4]
+                fallback.append(float(np.median(d[::4, ::4][grid])) if grid.any()
+                                else _masked_median_levels(d, full(background)))
             level[empty] = fallback[0]
         return np.maximum(level, 1.0).astype(np.float32)
 
@@ -589,7 +604,7 @@ def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 1
     ``channel_max(black)``, when the caller has it."""
     light = channel_max(black) if light is None else light
     return _normalised_blur(light.astype(np.float32), background.astype(np.float32), sigma, downsample,
-                            median=masked_median_u8(light, background) if background.any() else 0.0)
+                            median=lambda: masked_median_u8(light, background))
 
 
 def channel_max(image: np.ndarray) -> np.ndarray:
