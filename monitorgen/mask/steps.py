@@ -152,23 +152,30 @@ def quantise_histogram(
                         occupied & ((1 << bits) - 1)], 1) << shift) + (1 << shift) / 2.0
     points = np.where(scount[:, None] > 0, sums / np.maximum(scount, 1)[:, None], centre)
     points_sq = (points * points).sum(1)
-    weighted = [w * points[:, c] for c in range(3)]
+    # Per iteration only the K-way distances and four weighted sums: the loop-invariant terms once.
+    twice = 2.0 * points
+    weighted = [w] + [w * points[:, c] for c in range(3)]
     # Same seeding as quantise_kmeans: the sample is drawn from the pixels, not from the bins.
     centres = _initial_centres(flat, clusters, rng)
     for _ in range(iterations):
-        assign = _nearest(points, centres, points_sq)
+        # _nearest's distances, term for term: |p|^2 - (2 p) . c + |c|^2.
+        d = twice @ centres.T
+        np.subtract(points_sq[:, None], d, out=d)
+        d += (centres * centres).sum(1)[None, :]
+        assign = d.argmin(1)
+        sums = [np.bincount(assign, weights=x, minlength=clusters) for x in weighted]
+        mass = sums[0]
         new = centres.copy()
-        mass = np.bincount(assign, weights=w, minlength=clusters)
-        for c in range(3):
-            s = np.bincount(assign, weights=weighted[c], minlength=clusters)
-            new[:, c] = np.where(mass > 0, s / np.maximum(mass, 1e-12), centres[:, c])
+        full = mass > 0  # an empty cluster keeps its centre
+        new[full] = np.stack(sums[1:], 1)[full] / mass[full, None]
         shift_max = np.abs(new - centres).max()
         centres = new
         if shift_max <= epsilon:
             break
     # Pixels take their bin's cluster: a look-up through the compact bin index.
-    lut = _nearest(points, centres, points_sq)
-    return Quantised(lut[compact[code]].reshape(image.shape[:2]), centres.astype(np.float32))
+    # (the compact index array, reused as the bin -> cluster table: one gather per pixel)
+    compact[occupied] = _nearest(points, centres, points_sq)
+    return Quantised(compact[code].reshape(image.shape[:2]), centres.astype(np.float32))
 
 
 def quantise_colours(image: np.ndarray, clusters: int, rng: np.random.Generator, method: str = "histogram",
