@@ -643,8 +643,18 @@ def own_colour(black: np.ndarray, alpha: np.ndarray, black_level: np.ndarray | f
     dims them by ``1 - a``) removed and the rest un-premultiplied by the opacity, so that a pale and a deep
     layer of the same fluid get the same hue and value."""
     g = np.asarray(black_level, np.float32)
+    a = np.maximum(alpha, np.float32(min_alpha))
+    if g.ndim == 2 and black.dtype == np.uint8:
+        # Plane by plane: numpy's broadcasting over a trailing axis of 3 runs an inner loop per pixel; the
+        # same float32 operations on whole planes are several times faster.
+        dimmed = (1.0 - a) * g
+        planes = []
+        for plane in cv2.split(black):
+            f = (plane.astype(np.float32) - dimmed) / a
+            planes.append(np.clip(f, 0, 255, out=f).astype(np.uint8))
+        return cv2.merge(planes)
     if g.ndim == 2:  # one level per pixel, the same for the three channels
         g = g[..., None]
-    a = np.maximum(alpha, min_alpha)[..., None]
+    a = a[..., None]
     f = (black.astype(np.float32) - (1.0 - a) * g) / a
     return np.clip(f, 0, 255).astype(np.uint8)
