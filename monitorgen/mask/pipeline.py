@@ -162,13 +162,17 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         screen &= d >= config.envelope_fraction * _upper_envelope(d, max(16, config.envelope_window // f))
     else:
         screen = np.zeros(d.shape, bool)
+    screen_q = screen
     if f > 1:
         screen = cv2.resize(screen.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
     if config.opacity_screen == "estimated":
         # Only large screen regions seed the level: a speck of "screen" inside an object (one cluster's
         # stray pixels) would pull the level down to the object's and let the growth eat it.
-        seed = cv2.erode(screen.view(np.uint8), _disc(1)).view(bool)
-        seed = steps.drop_small(seed, config.min_seed_area)
+        if f == 2 and screen_q.shape == (h // 2, w // 2) and h % 2 == 0 and w % 2 == 0:
+            seed = _seed_from_half(screen_q, config.min_seed_area)
+        else:
+            seed = cv2.erode(screen.view(np.uint8), _disc(1)).view(bool)
+            seed = steps.drop_small(seed, config.min_seed_area)
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                                iterations=config.opacity_iterations,
                                                reject=config.opacity_reject, return_background=True)
@@ -176,6 +180,40 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         background, level = screen, 255.0
     alpha = steps.opacity(blue, black, level)
     return blue_c, black_c, screen, alpha, background
+
+
+def _seed_from_half(screen_q: np.ndarray, min_area: int) -> np.ndarray:
+    """The level fit's seed from a half-resolution screen mask: the full-resolution mask (each pixel a
+    2 x 2 block) eroded by the 3 x 3 cross, without its regions under ``min_area`` pixels.
+
+    The erosion is exact and never leaves half resolution: of a block's four pixels, the top-left one
+    survives when the block and its upper and left neighbours are screen, and so on (outside the frame
+    counts as screen, as for ``cv2.erode``). Regions are the blocks' 8-connected components, sized by the
+    pixels that survive in them (a full-resolution labelling's regions, up to two blocks that touch only
+    at a corner whose facing pixels did not survive)."""
+    s = screen_q.view(np.uint8)
+    pad = cv2.copyMakeBorder(s, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=1)
+    up, down, left, right = pad[:-2, 1:-1], pad[2:, 1:-1], pad[1:-1, :-2], pad[1:-1, 2:]
+    su, sd = s & up, s & down
+    quads = (su & left, su & right, sd & left, sd & right)
+    h2, w2 = s.shape
+    eroded = np.empty((2 * h2, 2 * w2), np.uint8)
+    eroded[0::2, 0::2], eroded[0::2, 1::2], eroded[1::2, 0::2], eroded[1::2, 1::2] = quads
+    alive = quads[0] | quads[1] | quads[2] | quads[3]
+    n, comp, stats = steps.components(alive)
+    blocks = stats[:, cv2.CC_STAT_AREA]
+    keep = blocks >= min_area  # surviving pixels are between 1 and 4 per block
+    unsure = ~keep & (4 * blocks >= min_area)
+    unsure[0] = False
+    if unsure.any():
+        pixels = np.bincount(comp.ravel(), weights=(quads[0] + quads[1] + quads[2] + quads[3]).ravel(), minlength=n)
+        keep |= unsure & (pixels >= min_area)
+    keep[0] = False
+    if keep[1:].all():
+        return eroded.view(bool)
+    kept = steps.relabel(comp, keep.astype(np.uint8))
+    kept = cv2.resize(kept, (2 * w2, 2 * h2), interpolation=cv2.INTER_NEAREST)
+    return (eroded & kept).view(bool)
 
 
 def _upper_envelope(d: np.ndarray, window: int, downsample: int = 8) -> np.ndarray:
