@@ -252,6 +252,21 @@ def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.n
     return np.bincount(pair.ravel(), minlength=cells).reshape(n + 1, n_placed + 1)
 
 
+_SCALED: dict = {}
+
+
+def _scaled(config: MaskConfig, h: int, w: int) -> MaskConfig:
+    """``config.scaled(h, w)``, remembered for the last few configs (it is pure, and rebuilding the
+    nested dataclasses costs a few tenths of a millisecond per pose)."""
+    key = (id(config), h, w)
+    hit = _SCALED.get(key)
+    if hit is None or hit[0] is not config:
+        if len(_SCALED) > 16:
+            _SCALED.clear()
+        hit = _SCALED[key] = (config, config.scaled(h, w))
+    return hit[1]
+
+
 def mask_pose(
     blue: np.ndarray,
     black: np.ndarray,
@@ -264,7 +279,7 @@ def mask_pose(
     if blue.shape != black.shape or blue.ndim != 3:
         raise ValueError(f"blue {blue.shape} and black {black.shape} frames must be equal RGB images")
     h, w = blue.shape[:2]
-    cfg = config.scaled(h, w)
+    cfg = _scaled(config, h, w)
 
     # Steps 1-3: screen and opacity from the blue frame and the pair.
     blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng)

@@ -362,7 +362,6 @@ def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: n
     outline = cv2.dilate(outline, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)).astype(bool) & object_mask
     ids = np.arange(1, n)
     area = stats[1:, cv2.CC_STAT_AREA]
-    mean = np.bincount(comp.ravel(), weights=alpha.ravel(), minlength=n)[1:] / np.maximum(area, 1)
     touches = np.bincount(comp[outline], minlength=n)[1:] > 0
     pool = (area >= min_area) & touches
     if key is not None:
@@ -373,7 +372,15 @@ def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: n
         pool = keyed
     if not pool.any():
         return np.zeros(candidates.shape, bool)
-    return comp == ids[pool][int(np.argmax(mean[pool]))]
+    # Mean opacity of the few regions left in the pool only (each region's own pixels, summed in order
+    # as a per-label bincount does).
+    best, best_mean = None, -np.inf
+    for i in ids[pool]:
+        m = comp == i
+        mean = float(np.add.reduce(alpha[m], dtype=np.float64)) / max(int(area[i - 1]), 1)
+        if mean > best_mean:
+            best, best_mean = m, mean
+    return best
 
 
 def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndarray, steps_px: int,
