@@ -459,6 +459,9 @@ def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.
         return filled
     # Work on the objects' bounding box (plus the reach of the kernels and blurs below).
     ys, xs = _bbox(filled, cfg.edge_ring_start + 4 * band + 2)
+    # Even sides (one more row or column of margin where needed) keep the half-resolution plateau on
+    # OpenCV's fast 2 x 2 path without padding copies.
+    ys, xs = _even(ys, filled.shape[0]), _even(xs, filled.shape[1])
     out = np.zeros_like(filled)
     out[ys, xs] = _refine_edges_window(filled[ys, xs], alpha[ys, xs], cfg)
     return out
@@ -501,3 +504,12 @@ def _ring_mean(num: np.ndarray, den: np.ndarray, sigma: float, min_weight: float
     ratio = cv2.divide(n, np.maximum(d, np.float32(1e-6)))
     ratio[d <= min_weight] = 0.0
     return cv2.resize(ratio, (w + pw, h + ph), interpolation=cv2.INTER_LINEAR)[:h, :w]
+
+
+def _even(sl: slice, size: int) -> slice:
+    """``sl`` grown by one at its end (or, at the frame's end, its start) when its length is odd."""
+    if (sl.stop - sl.start) % 2 == 0:
+        return sl
+    if sl.stop < size:
+        return slice(sl.start, sl.stop + 1)
+    return slice(sl.start - 1, sl.stop) if sl.start > 0 else sl

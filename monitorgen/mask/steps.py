@@ -589,7 +589,7 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         empty = den <= 1e-4
         if empty.any():
             if not fallback:  # the median pair difference of the background, from every 4th pixel
-                grid = full(background)[::4, ::4]
+                grid = background[:: 4 // k, :: 4 // k] if 4 % k == 0 else full(background)[::4, ::4]
                 fallback.append(float(np.median(d[::4, ::4][grid])) if grid.any()
                                 else _masked_median_levels(d, full(background)))
             level[empty] = fallback[0]
