@@ -26,6 +26,7 @@ it overlaps most (regions that overlap no footprint are dropped, regions of one 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -49,9 +50,14 @@ class Camera:
         return cls(np.asarray(record["K"], float), np.asarray(record["world_T_camera"], float),
                    int(record["width"]), int(record["height"]))
 
+    @cached_property
+    def camera_T_world(self) -> np.ndarray:
+        """The inverse pose (computed once per camera)."""
+        return np.linalg.inv(self.world_T_camera)
+
     def project(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (N x 2) of world points (N x 3), and which lie in front of the camera."""
-        camera_T_world = np.linalg.inv(self.world_T_camera)
+        camera_T_world = self.camera_T_world
         p = points_world @ camera_T_world[:3, :3].T + camera_T_world[:3, 3]
         z = p[:, 2]
         uv = (p @ self.K.T)[:, :2] / np.where(np.abs(z) > 1e-9, z, 1e-9)[:, None]
@@ -393,7 +399,7 @@ def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np
 
 def pixels_per_mm(obj: PlacedObject, camera: Camera) -> float:
     """Image scale at the object: focal length (px) over its depth in the camera (mm)."""
-    p = np.linalg.inv(camera.world_T_camera) @ np.append(obj.position, 1.0)
+    p = camera.camera_T_world @ np.append(obj.position, 1.0)
     return float(camera.K[0, 0] / (1000.0 * p[2])) if p[2] > 1e-6 else 0.0
 
 

@@ -585,24 +585,27 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     def fit() -> np.ndarray:
         num = cv2.GaussianBlur(dm_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
         den = cv2.GaussianBlur(m_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-        level = num / np.maximum(den, 1e-6)
-        empty = den <= 1e-4
-        if empty.any():
+        level = cv2.divide(num, np.maximum(den, np.float32(1e-6)))
+        if den.min() <= 1e-4:
             if not fallback:  # the median pair difference of the background, from every 4th pixel
                 grid = background[:: 4 // k, :: 4 // k] if 4 % k == 0 else full(background)[::4, ::4]
                 fallback.append(float(np.median(d[::4, ::4][grid])) if grid.any()
                                 else _masked_median_levels(d, full(background)))
-            level[empty] = fallback[0]
-        return np.maximum(level, 1.0).astype(np.float32)
+            level[den <= 1e-4] = fallback[0]
+        return np.maximum(level, np.float32(1.0), out=level)
 
     level_s = fit()
     grown = np.zeros(d_s.shape, bool)
+    # Cells not wholly background yet; a grown cell becomes wholly background (weight 1) and leaves.
+    open_cells = m_s < 0.999
     for _ in range(iterations):
-        new = (1.0 - d_s / level_s < reject) & (m_s < 0.999) & ~grown
+        new = (1.0 - d_s / level_s < reject) & open_cells
         if not new.any():
             break
         grown |= new
-        dm_s[new], m_s[new] = d_s[new], 1.0
+        open_cells &= ~new
+        np.copyto(dm_s, d_s, where=new)
+        m_s[new] = 1.0
         level_s = fit()
     level = cv2.resize(level_s, (w, h), interpolation=cv2.INTER_LINEAR)
     if not return_background:
