@@ -138,3 +138,21 @@ def test_mismatched_frames_are_refused(tiny_capture):
     _, blue, black, _, placed, camera = next(_poses(tiny_capture))
     with pytest.raises(ValueError):
         mask_pose(blue, black[:-1], placed, camera, MaskConfig(), np.random.default_rng(0))
+
+
+def test_level_seed_at_half_resolution_is_the_full_resolution_erosion():
+    import cv2
+
+    from monitorgen.mask import steps
+    from monitorgen.mask.pipeline import _seed_from_half
+
+    rng = np.random.default_rng(3)
+    half = cv2.GaussianBlur(rng.random((30, 40)).astype(np.float32), (0, 0), 1.5) > 0.5
+    half[0, :] = True  # screen at the frame's edge: outside counts as screen for the erosion
+    full = cv2.resize(half.view(np.uint8), (80, 60), interpolation=cv2.INTER_NEAREST)
+    cross = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+    eroded = cv2.erode(full, cross).astype(bool)
+    assert np.array_equal(_seed_from_half(half, 1), eroded)
+    # Regions sized in full-resolution pixels: the same regions survive as at full resolution.
+    for min_area in (20, 60, 200):
+        assert np.array_equal(_seed_from_half(half, min_area), steps.drop_small(eroded, min_area))

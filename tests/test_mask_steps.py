@@ -243,3 +243,71 @@ def test_part_regions_drops_small_matches_to_the_fallback():
     part = steps.part_regions(hsv, alpha, obj, ranges, {"transfusion_bag_seal": 1, "transfusion_bag_other": 3},
                               min_area=4)
     assert (part == 3).all()
+
+
+# --- the fast paths give the plain answers -----------------------------------------------------------
+
+
+def test_in_hsv_range_fast_path_matches_plain_comparisons():
+    hsv = _rng(11).integers(0, 256, (31, 37, 3), dtype=np.uint8)
+    hsv[..., 0] %= 181
+    h, s, v = (hsv[..., i].astype(int) for i in range(3))
+    for hue, sat, val in [((100, 140), (60, 255), (40, 200)), ((170, 10), (0, 255), (0, 255)), ((4, 30), (61, 61), (0, 255))]:
+        lo, hi = hue
+        hue_ok = (h >= lo) & (h <= hi) if lo <= hi else (h >= lo) | (h <= hi)
+        want = hue_ok & (s >= sat[0]) & (s <= sat[1]) & (v >= val[0]) & (v <= val[1])
+        got = steps.in_hsv_range(hsv, hue, sat, val)
+        assert got.dtype == bool and np.array_equal(got, want)
+        assert np.array_equal(~got, ~want)  # a true bool array (0/1), not OpenCV's 0/255 viewed as bool
+
+
+def test_kmeans_plus_plus_draws_what_generator_choice_draws():
+    samples = _rng(12).integers(0, 256, (500, 3)).astype(np.float64)
+
+    def reference(rng):  # the textbook loop with rng.choice
+        centres = [samples[rng.integers(len(samples))]]
+        d2 = ((samples - centres[0]) ** 2).sum(1)
+        for _ in range(5):
+            centres.append(samples[rng.choice(len(samples), p=d2 / d2.sum())])
+            d2 = np.minimum(d2, ((samples - centres[-1]) ** 2).sum(1))
+        return np.asarray(centres)
+
+    for seed in range(5):
+        assert np.array_equal(steps.kmeans_plus_plus(samples, 6, _rng(seed)), reference(_rng(seed)))
+
+
+def test_drop_small_and_relabel():
+    mask = np.zeros((40, 50), bool)
+    mask[2:12, 2:12] = True  # 100 px
+    mask[20:23, 30:33] = True  # 9 px
+    mask[30, 5] = True  # 1 px
+    kept = steps.drop_small(mask, 10)
+    assert kept[5, 5] and not kept[21, 31] and not kept[30, 5] and kept.sum() == 100
+    assert np.array_equal(steps.drop_small(mask, 1), mask)
+    comp = _rng(13).integers(0, 300, (20, 20))
+    for table in (np.arange(300)[::-1] % 7, np.arange(300) * 3):  # 8-bit values (LUT) and wider ones
+        small = comp % len(table) if len(table) <= 256 else comp
+        assert np.array_equal(steps.relabel(small, table), table[small])
+    table = (np.arange(256) * 7 % 256).astype(np.uint8)
+    assert np.array_equal(steps.relabel(comp % 256, table), table[comp % 256])
+
+
+def test_area_mean_is_the_block_mean():
+    img = _rng(14).integers(-255, 256, (48, 64)).astype(np.float32)
+    for k in (2, 4):
+        want = img.reshape(48 // k, k, 64 // k, k).mean(axis=(1, 3))
+        assert np.array_equal(steps.area_mean(img, k), want)  # integer-valued input: bit-identical
+    odd = _rng(15).random((30, 45)).astype(np.float32)
+    assert np.allclose(steps.area_mean(odd, 3), odd.reshape(10, 3, 15, 3).mean(axis=(1, 3)), atol=1e-6)
+
+
+def test_histogram_medians_are_the_medians_and_channel_max_the_maximum():
+    rng = _rng(16)
+    for _ in range(20):
+        mask = rng.random((23, 29)) < rng.uniform(0.05, 0.95)
+        u8 = rng.integers(0, 256, (23, 29), dtype=np.uint8)
+        levels = rng.integers(-255, 256, (23, 29)).astype(np.float32)
+        assert steps.masked_median_u8(u8, mask) == float(np.median(u8[mask]))
+        assert steps._masked_median_levels(levels, mask) == float(np.median(levels[mask]))
+    img = rng.integers(0, 256, (17, 19, 3), dtype=np.uint8)
+    assert np.array_equal(steps.channel_max(img), img.max(axis=2))
