@@ -152,17 +152,15 @@ def quantise_histogram(
                         occupied & ((1 << bits) - 1)], 1) << shift) + (1 << shift) / 2.0
     points = np.where(scount[:, None] > 0, sums / np.maximum(scount, 1)[:, None], centre)
     points_sq = (points * points).sum(1)
-    # Per iteration only the K-way distances and four weighted sums: the loop-invariant terms once.
-    twice = 2.0 * points
+    # Per iteration only the K-way scores and four weighted sums: the loop-invariant terms once. The
+    # nearest centre maximises 2 p . c - |c|^2 (the squared distance less the point's own |p|^2, the same
+    # for every centre): one (N x 4) @ (4 x K) product per iteration.
+    augmented = np.concatenate([2.0 * points, -np.ones((len(points), 1))], axis=1)
     weighted = [w] + [w * points[:, c] for c in range(3)]
     # Same seeding as quantise_kmeans: the sample is drawn from the pixels, not from the bins.
     centres = _initial_centres(flat, clusters, rng)
     for _ in range(iterations):
-        # _nearest's distances, term for term: |p|^2 - (2 p) . c + |c|^2.
-        d = twice @ centres.T
-        np.subtract(points_sq[:, None], d, out=d)
-        d += (centres * centres).sum(1)[None, :]
-        assign = d.argmin(1)
+        assign = (augmented @ np.concatenate([centres, (centres * centres).sum(1)[:, None]], axis=1).T).argmax(1)
         sums = [np.bincount(assign, weights=x, minlength=clusters) for x in weighted]
         mass = sums[0]
         new = centres.copy()
