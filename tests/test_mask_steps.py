@@ -311,3 +311,15 @@ def test_histogram_medians_are_the_medians_and_channel_max_the_maximum():
         assert steps._masked_median_levels(levels, mask) == float(np.median(levels[mask]))
     img = rng.integers(0, 256, (17, 19, 3), dtype=np.uint8)
     assert np.array_equal(steps.channel_max(img), img.max(axis=2))
+
+
+def test_large_contours_prefilter_keeps_exactly_the_measured_ones():
+    rng = _rng(17)
+    for _ in range(10):
+        noise = cv2.GaussianBlur(rng.random((120, 130)).astype(np.float32), (0, 0), rng.uniform(0.3, 2))
+        mask = (noise > rng.uniform(0.5, 0.6)).astype(np.uint8)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        for min_area in (2, 5, 20, 80):
+            want = [c for c in contours if steps._filled_area(c) >= min_area]
+            got = steps._large_contours(contours, min_area)
+            assert len(got) == len(want) and all(a is b for a, b in zip(got, want))

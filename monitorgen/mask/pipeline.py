@@ -259,6 +259,34 @@ def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.n
 
 
 _SCALED: dict = {}
+_HEAP_RETAINED: list[bool] = []
+
+
+def retain_freed_memory(pad_bytes: int = 64 << 20) -> bool:
+    """Ask glibc's allocator to keep up to ``pad_bytes`` of freed heap instead of returning it to the
+    operating system (``mallopt(M_TOP_PAD)``, what ``MALLOC_TOP_PAD_`` sets). Idempotent; False where the
+    C library is not glibc.
+
+    Why: one pose allocates and frees some 20 MB of short-lived full-frame arrays. With glibc's default
+    trimming those pages go back to the kernel after each pose and come back as page faults on the next
+    (measured: about 4 ms of a 20 ms pose at 480 x 480). Keeping them costs at most ``pad_bytes`` of
+    resident memory. It changes no result, only where freed memory waits.
+    """
+    if _HEAP_RETAINED:
+        return _HEAP_RETAINED[0]
+    ok = False
+    try:
+        import ctypes
+        import platform
+
+        if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+            libc = ctypes.CDLL("libc.so.6")
+            m_top_pad = -2  # <malloc.h>
+            ok = bool(libc.mallopt(m_top_pad, int(pad_bytes)))
+    except (OSError, AttributeError, ValueError):
+        ok = False
+    _HEAP_RETAINED.append(ok)
+    return ok
 
 
 def _scaled(config: MaskConfig, h: int, w: int) -> MaskConfig:
@@ -286,6 +314,7 @@ def mask_pose(
         raise ValueError(f"blue {blue.shape} and black {black.shape} frames must be equal RGB images")
     h, w = blue.shape[:2]
     cfg = _scaled(config, h, w)
+    retain_freed_memory()
 
     # Steps 1-3: screen and opacity from the blue frame and the pair.
     blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng)

@@ -238,11 +238,30 @@ def outer_contours_filled(mask: np.ndarray, min_area: int = 0) -> tuple[np.ndarr
     pixels are dropped as noise).
     """
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    kept = [c for c in contours if _filled_area(c) >= min_area] if min_area > 0 else list(contours)
+    kept = _large_contours(contours, min_area) if min_area > 0 else list(contours)
     out = np.zeros(mask.shape, np.uint8)
     if kept:
         cv2.drawContours(out, kept, -1, 1, thickness=cv2.FILLED)
     return out.view(bool), kept
+
+
+def _large_contours(contours, min_area: float) -> list[np.ndarray]:
+    """The contours whose :func:`_filled_area` reaches ``min_area``.
+
+    A noisy mask has hundreds of one- or two-pixel specks; measuring each costs two OpenCV calls from
+    Python. A contour inside a w x h pixel box has polygon area at most w h and length at most 4 sqrt(2) w h
+    (a tracing visits each pixel of the box at most four times, in steps of at most sqrt(2)), so its filled
+    area is below 4 w h + 1: boxes too small for that to reach ``min_area`` are dropped unmeasured (the same
+    answer), with the boxes of all contours found in three numpy calls."""
+    contours = list(contours)
+    if len(contours) <= 16:
+        return [c for c in contours if _filled_area(c) >= min_area]
+    lengths = np.fromiter((len(c) for c in contours), np.intp, len(contours))
+    points = np.concatenate(contours).reshape(-1, 2)
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    size = np.maximum.reduceat(points, starts, axis=0) - np.minimum.reduceat(points, starts, axis=0) + 1
+    possible = 4.0 * size[:, 0] * size[:, 1] + 1.0 >= min_area
+    return [c for c, ok in zip(contours, possible) if ok and _filled_area(c) >= min_area]
 
 
 def _filled_area(contour: np.ndarray) -> float:
