@@ -467,14 +467,18 @@ def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: 
     low = holes & (alpha < tau)
     if not low.any():
         return filled
-    _, comp = cv2.connectedComponents(holes.view(np.uint8), connectivity=4)
+    # Every hole lies inside the holes' bounding box: label there only.
+    x, y, bw, bh = cv2.boundingRect(holes.view(np.uint8))
+    win = (slice(y, y + bh), slice(x, x + bw))
+    _, comp = cv2.connectedComponents(holes[win].view(np.uint8), connectivity=4)
     out = filled.copy()
-    for i in np.unique(comp[low]):
+    alpha_w, out_w = alpha[win], out[win]
+    for i in np.unique(comp[low[win]]):
         m = comp == i
         if int(np.count_nonzero(m)) < cfg.min_part_area:
             continue
-        if float(np.percentile(alpha[m], 25)) < tau:
-            out[m] = False
+        if float(np.percentile(alpha_w[m], 25)) < tau:
+            out_w[m] = False
     return out
 
 
