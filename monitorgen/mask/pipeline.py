@@ -251,7 +251,8 @@ def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.n
     cells = (n + 1) * (n_placed + 1)
     if cells <= 256 and feet.dtype == np.uint8:
         # Both label images fit 8 bits: the joint histogram of one 8-bit image (cv2.calcHist).
-        pair = comp.astype(np.uint8) * np.uint8(n_placed + 1) + feet  # < 256: no wrap-around
+        scale = (np.arange(256) * (n_placed + 1)).clip(0, 255).astype(np.uint8)
+        pair = cv2.add(cv2.LUT(comp if comp.dtype == np.uint8 else comp.astype(np.uint8), scale), feet)
         hist = cv2.calcHist([pair], [0], None, [256], [0, 256]).ravel()[:cells]
         return np.rint(hist).astype(np.int64).reshape(n + 1, n_placed + 1)
     pair = comp.astype(np.int64) * (n_placed + 1) + feet
@@ -351,6 +352,8 @@ def mask_pose(
     refined = _refine_edges(filled, alpha_s, cfg) & ~void
     refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg)
     comp, n = steps.object_masks(refined, cfg.min_object_area)
+    if n < 255:  # 8-bit labels: every look-up below is one cv2.LUT
+        comp = comp.astype(np.uint8)
 
     # Instances and classes: each region goes to the placed object whose footprint it overlaps most.
     overlap = _overlaps(comp, n, feet, len(placed))

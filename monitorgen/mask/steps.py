@@ -291,7 +291,8 @@ def relabel(comp: np.ndarray, table: np.ndarray) -> np.ndarray:
     if len(table) <= 256 and table.min() >= 0 and table.max() <= 255:
         lut = np.zeros(256, np.uint8)
         lut[: len(table)] = table
-        return cv2.LUT(comp.astype(np.uint8), lut).astype(table.dtype, copy=False)
+        labels = comp if comp.dtype == np.uint8 else comp.astype(np.uint8)
+        return cv2.LUT(labels, lut).astype(table.dtype, copy=False)
     return table[comp]
 
 
