@@ -411,6 +411,17 @@ def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndar
     screen so end where a rasteriser's pixel-centre rule puts them."""
     if not region.any() or steps_px <= 0:
         return region
+    # Only pixels within steps_px of the region can join, and their test looks outside_px (+ 1) further:
+    # work on the region's box with that margin (the same answer as on the whole image).
+    x, y, bw, bh = cv2.boundingRect(region.view(np.uint8) if region.dtype == bool else region.astype(np.uint8))
+    margin = steps_px + outside_px + 2
+    h, w = region.shape
+    ys = slice(max(0, y - margin), min(h, y + bh + margin))
+    xs = slice(max(0, x - margin), min(w, x + bw + margin))
+    if (ys.stop - ys.start) * (xs.stop - xs.start) < 0.8 * h * w:
+        out = np.zeros_like(region, dtype=bool)
+        out[ys, xs] = grow_to_half_opacity(region[ys, xs], alpha[ys, xs], allowed[ys, xs], steps_px, outside_px)
+        return out
     a_in = float(alpha[region].mean())
     k = 2 * outside_px + 1
     # Beyond the edge: the lowest opacity of the object nearby; for the object's own outermost pixels
