@@ -153,7 +153,11 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     # HSV of the K cluster colours only (the point of quantising): the screen's own median saturation and
     # value are the pixel-weighted medians over the blue-hue clusters.
     hsv_c = cv2.cvtColor(np.clip(np.rint(q.centres), 0, 255).astype(np.uint8)[None], cv2.COLOR_RGB2HSV)[0]
-    weight = np.bincount(q.labels.ravel(), minlength=len(q.centres))
+    if len(q.centres) <= 256:  # pixels per cluster, as the histogram of 8-bit labels
+        hist = cv2.calcHist([q.labels.astype(np.uint8)], [0], None, [256], [0, 256]).ravel()
+        weight = np.rint(hist[: len(q.centres)]).astype(np.int64)
+    else:
+        weight = np.bincount(q.labels.ravel(), minlength=len(q.centres))
     lo, hi = config.screen_hue
     blue_hue = (hsv_c[:, 0] >= lo) & (hsv_c[:, 0] <= hi) & (weight > 0)
     d = cv2.subtract(cv2.extractChannel(blue_q, 2), black_q, dtype=cv2.CV_32F)

@@ -227,7 +227,7 @@ def hsv_segment(image: np.ndarray | Quantised, hue: tuple[int, int], saturation:
     if isinstance(image, Quantised):
         centres = np.clip(np.rint(image.centres), 0, 255).astype(np.uint8)[None]
         keep = in_hsv_range(cv2.cvtColor(centres, cv2.COLOR_RGB2HSV)[0], hue, saturation, value)
-        return keep[image.labels]
+        return relabel(image.labels, keep.astype(np.uint8)).view(bool)  # keep[labels], by LUT
     return in_hsv_range(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), hue, saturation, value)
 
 
