@@ -81,3 +81,47 @@ def main() -> None:
     a = steps.quantise_colours(blue, 8, np.random.default_rng(0), "kmeans")
     b = steps.quantise_colours(blue, 8, np.random.default_rng(0), "histogram")
     print(f"histogram vs k-means cluster-label agreement: {steps.label_agreement(a, b):.4f}")
+
+
+def time_captures(captures: list[Path], repeats: int = 5) -> tuple[float, float]:
+    """Median over every pose of the ``captures`` of the median of ``repeats`` timed runs of ``mask_pose``
+    (after one warm-up), on one core; returns (median, slowest pose) in seconds. Poses get the per-pose
+    generator ``monitorgen mask`` gives them (run seed 0)."""
+    cv2.setNumThreads(1)
+    from monitorgen.io import read_image, read_json
+    from monitorgen.mask.config import MaskConfig
+    from monitorgen.mask.pipeline import Camera, PlacedObject, mask_pose
+
+    cfg = MaskConfig()
+    per_pose = []
+    with _one_core():
+        for cap in captures:
+            for i, pose in enumerate(read_json(Path(cap) / "manifest.json")["poses"]):
+                blue, black = read_image(Path(cap) / pose["blue"]), read_image(Path(cap) / pose["black"])
+                placed = [PlacedObject.from_manifest(o) for o in pose["objects"]]
+                camera = Camera.from_manifest(pose["camera"])
+
+                def run(i=i):
+                    rng = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(i,)))
+                    mask_pose(blue, black, placed, camera, cfg, rng)
+
+                per_pose.append(median_seconds(run, repeats=repeats))
+    return float(np.median(per_pose)), float(max(per_pose))
+
+
+if __name__ == "__main__":
+    # python -m benchmarks.bench_mask CAPTURE... [--code-root DIR]: ms per pose over whole captures; with
+    # --code-root, the monitorgen package found in DIR is timed instead (e.g. an older commit's, from
+    # `git archive <commit> monitorgen | tar -x -C DIR`), so two versions can be timed in one session.
+    import sys
+
+    args = sys.argv[1:]
+    if "--code-root" in args:
+        k = args.index("--code-root")
+        sys.path.insert(0, str(Path(args[k + 1]).resolve()))
+        del args[k : k + 2]
+    import monitorgen
+
+    med, worst = time_captures([Path(a) for a in args])
+    print(f"{Path(monitorgen.__file__).parent}: {med * 1e3:.1f} ms/pose (median over poses of the median of 5 "
+          f"runs; slowest pose {worst * 1e3:.1f}), one core, load average {os.getloadavg()[0]:.1f}")
