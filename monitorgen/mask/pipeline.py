@@ -215,9 +215,12 @@ def _seed_from_half(screen_q: np.ndarray, min_area: int) -> np.ndarray:
     keep = blocks >= min_area  # surviving pixels are between 1 and 4 per block
     unsure = ~keep & (4 * blocks >= min_area)
     unsure[0] = False
-    if unsure.any():
-        pixels = np.bincount(comp.ravel(), weights=(quads[0] + quads[1] + quads[2] + quads[3]).ravel(), minlength=n)
-        keep |= unsure & (pixels >= min_area)
+    if unsure.any():  # count the surviving pixels of these few regions, each in its own box
+        count = quads[0] + quads[1] + quads[2] + quads[3]
+        for i in np.flatnonzero(unsure):
+            x, y, bw, bh = stats[i, :4]
+            box = (slice(y, y + bh), slice(x, x + bw))
+            keep[i] = int(count[box][comp[box] == i].sum()) >= min_area
     keep[0] = False
     if keep[1:].all():
         return eroded.view(bool)
