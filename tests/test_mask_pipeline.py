@@ -156,3 +156,13 @@ def test_level_seed_at_half_resolution_is_the_full_resolution_erosion():
     # Regions sized in full-resolution pixels: the same regions survive as at full resolution.
     for min_area in (20, 60, 200):
         assert np.array_equal(_seed_from_half(half, min_area), steps.drop_small(eroded, min_area))
+
+
+def test_retain_freed_memory_is_idempotent_and_on_glibc_only():
+    import platform
+
+    from monitorgen.mask.pipeline import retain_freed_memory
+
+    glibc = platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
+    assert retain_freed_memory() is glibc
+    assert retain_freed_memory() is glibc

@@ -21,6 +21,10 @@ Per pose (paper section 2.2.2, variant B, steps 1..8; the details are in docs/ma
 
 Instances are the separate regions; each takes the class of the placed object whose projected footprint
 it overlaps most (regions that overlap no footprint are dropped, regions of one object merged).
+
+Speed (docs/mask.md, "Speed"): the hot paths use OpenCV on 8-bit and float32 planes, and the first call of
+:func:`mask_pose` asks glibc to keep freed heap between poses (:func:`retain_freed_memory`: a process-wide
+allocator setting that changes no result).
 """
 
 from __future__ import annotations
