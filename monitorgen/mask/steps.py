@@ -435,6 +435,17 @@ def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndar
 
 def geodesic_grow(region: np.ndarray, allowed: np.ndarray, steps_px: int) -> np.ndarray:
     """``region`` dilated by up to ``steps_px`` 3 x 3 steps, never leaving ``allowed`` (a geodesic dilation)."""
+    if steps_px > 0 and region.any():
+        # It never reaches beyond steps_px of the region: work on the region's box with that margin.
+        x, y, bw, bh = cv2.boundingRect(region.view(np.uint8) if region.dtype == bool else region.astype(np.uint8))
+        h, w = region.shape
+        ys = slice(max(0, y - steps_px - 1), min(h, y + bh + steps_px + 1))
+        xs = slice(max(0, x - steps_px - 1), min(w, x + bw + steps_px + 1))
+        if (ys.stop - ys.start) * (xs.stop - xs.start) < 0.8 * h * w:
+            out = region.astype(bool, copy=True)
+            out[ys, xs] = geodesic_grow(np.ascontiguousarray(region[ys, xs]), np.ascontiguousarray(allowed[ys, xs]),
+                                        steps_px)
+            return out
     out = region.astype(np.uint8)
     ok = (allowed | region).astype(np.uint8)
     kernel = np.ones((3, 3), np.uint8)
