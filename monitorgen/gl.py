@@ -32,6 +32,27 @@ def gl_error_message(error: BaseException) -> str:
     )
 
 
+def load_llvm_users_first() -> None:
+    """Load Triton's native library, where it is installed, before Mesa's software rasteriser loads its LLVM.
+
+    Why: the CUDA builds of torch bring Triton, whose ``libtriton`` carries its own LLVM. Mesa's llvmpipe
+    (the CPU renderer behind EGL and OSMesa) loads the system ``libLLVM`` when the first GL context is made;
+    importing Triton after that crashes the process with a segmentation fault (seen with torch 2.14.1,
+    triton 3.8, Mesa 22.3). torchvision imports Triton indirectly (``torchvision.ops`` -> ``torch._dynamo``),
+    so any process that renders first and runs the network second (the benchmarks, a grasp loop) would die.
+    Loaded in the other order, both work. Costs nothing where Triton is absent or already imported.
+    """
+    import importlib.util
+    import sys
+
+    if "triton" in sys.modules or importlib.util.find_spec("triton") is None:
+        return
+    try:
+        import triton  # noqa: F401
+    except Exception:  # a broken Triton is torch's business, not the renderer's
+        pass
+
+
 def require_mujoco():
     """Import mujoco, turning a backend failure at import time into a one-line :class:`MonitorgenError`."""
     try:

@@ -186,3 +186,30 @@ def test_segmentation_ids_are_geoms(rig):
     seg = r.segmentation()
     assert seg.dtype == np.int32 and seg.min() >= -1 and seg.max() < scene.model.ngeom
     assert mujoco.mj_id2name(scene.model, mujoco.mjtObj.mjOBJ_GEOM, int(seg[0, 0])) == "screen"
+
+
+def test_a_process_can_render_first_and_import_torchvision_after(tmp_path):
+    """Rendering (Mesa's llvmpipe loads libLLVM) and then importing torchvision (which pulls in Triton's own
+    LLVM) once crashed the process with a segmentation fault; make_renderer now loads Triton first. A fresh
+    process, since this test's own process imported torch long before."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = (
+        "import monitorgen, sys\n"
+        "from monitorgen.scene import SceneDescription, default_pool\n"
+        "from monitorgen.scene.builder import build_scene\n"
+        "from monitorgen.render import SceneRenderer\n"
+        "assert 'torchvision' not in sys.modules\n"
+        "scene = build_scene(SceneDescription(pool=default_pool(), image_size=32))\n"
+        "r = SceneRenderer(scene, 32, 32, shadows=False)\n"
+        "d = scene.make_data(); r.update(d); rgb = r.rgb()\n"
+        "import torch, torchvision\n"
+        "y = torchvision.ops.nms(torch.tensor([[0., 0, 1, 1]]), torch.tensor([1.0]), 0.5)\n"
+        "print('ok', rgb.shape, int(y[0]))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=240,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip() == "ok (32, 32, 3) 0"
