@@ -35,12 +35,15 @@ def gl_error_message(error: BaseException) -> str:
 def load_llvm_users_first() -> None:
     """Load Triton's native library, where it is installed, before Mesa's software rasteriser loads its LLVM.
 
+    Called by ``monitorgen/__init__.py`` for the Mesa backends (egl, osmesa), before mujoco is imported.
+
     Why: the CUDA builds of torch bring Triton, whose ``libtriton`` carries its own LLVM. Mesa's llvmpipe
-    (the CPU renderer behind EGL and OSMesa) loads the system ``libLLVM`` when the first GL context is made;
+    (the CPU renderer behind EGL and OSMesa) loads the system ``libLLVM`` (EGL: at the first GL context;
+    OSMesa: already at ``import mujoco``);
     importing Triton after that crashes the process with a segmentation fault (seen with torch 2.14.1,
     triton 3.8, Mesa 22.3). torchvision imports Triton indirectly (``torchvision.ops`` -> ``torch._dynamo``),
     so any process that renders first and runs the network second (the benchmarks, a grasp loop) would die.
-    Loaded in the other order, both work. Costs nothing where Triton is absent or already imported.
+    Loaded in the other order, both work. Costs about 0.1 s where Triton is installed, nothing elsewhere.
     """
     import importlib.util
     import sys

@@ -14,13 +14,12 @@ import mujoco
 import numpy as np
 
 from .errors import MonitorgenError
-from .gl import GL_LIBRARIES, gl_error_message, load_llvm_users_first  # noqa: F401  (GL errors live in .gl)
+from .gl import GL_LIBRARIES, gl_error_message  # noqa: F401  (re-exported: the GL error lives in .gl)
 from .scene.builder import CELL_GROUP, FILM_GROUP, OBJECT_GROUP, ARM_GROUP, BuiltScene
 
 
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
     """A ``mujoco.Renderer``; a missing GL backend becomes a one-line :class:`MonitorgenError`."""
-    load_llvm_users_first()  # before Mesa's LLVM, or a later `import torchvision` segfaults (see .gl)
     try:
         return mujoco.Renderer(model, height=height, width=width)
     except ValueError:

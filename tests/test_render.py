@@ -188,10 +188,13 @@ def test_segmentation_ids_are_geoms(rig):
     assert mujoco.mj_id2name(scene.model, mujoco.mjtObj.mjOBJ_GEOM, int(seg[0, 0])) == "screen"
 
 
-def test_a_process_can_render_first_and_import_torchvision_after(tmp_path):
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_a_process_can_render_first_and_import_torchvision_after(backend):
     """Rendering (Mesa's llvmpipe loads libLLVM) and then importing torchvision (which pulls in Triton's own
-    LLVM) once crashed the process with a segmentation fault; make_renderer now loads Triton first. A fresh
-    process, since this test's own process imported torch long before."""
+    LLVM) once crashed the process with a segmentation fault; ``import monitorgen`` now loads Triton first.
+    A fresh process, since this test's own process imported torch long before. Where libOSMesa is not
+    installed, the osmesa run must instead end in the one-line error that names it."""
+    import os
     import subprocess
     import sys
     from pathlib import Path
@@ -209,7 +212,11 @@ def test_a_process_can_render_first_and_import_torchvision_after(tmp_path):
         "y = torchvision.ops.nms(torch.tensor([[0., 0, 1, 1]]), torch.tensor([1.0]), 0.5)\n"
         "print('ok', rgb.shape, int(y[0]))\n"
     )
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=240,
+    env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=240, env=env,
                           cwd=Path(__file__).resolve().parents[1])
+    if backend == "osmesa" and proc.returncode == 1 and "MonitorgenError" in proc.stderr:
+        assert "libosmesa6" in proc.stderr.strip().splitlines()[-1]
+        return
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.strip() == "ok (32, 32, 3) 0"
+    assert "ok (32, 32, 3) 0" in proc.stdout.splitlines()  # PyOpenGL on OSMesa prints a line of its own
