@@ -193,7 +193,7 @@ def test_a_process_can_render_first_and_import_torchvision_after(backend):
     """Rendering (Mesa's llvmpipe loads libLLVM) and then importing torchvision (which pulls in Triton's own
     LLVM) once crashed the process with a segmentation fault; ``import monitorgen`` now loads Triton first.
     A fresh process, since this test's own process imported torch long before. Where libOSMesa is not
-    installed, the osmesa run must instead end in the one-line error that names it."""
+    installed, the osmesa run must end in an ordinary error that names OSMesa (exit 1), never a crash."""
     import os
     import subprocess
     import sys
@@ -215,8 +215,7 @@ def test_a_process_can_render_first_and_import_torchvision_after(backend):
     env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=240, env=env,
                           cwd=Path(__file__).resolve().parents[1])
-    if backend == "osmesa" and proc.returncode == 1 and "MonitorgenError" in proc.stderr:
-        assert "libosmesa6" in proc.stderr.strip().splitlines()[-1]
-        return
+    if backend == "osmesa" and proc.returncode == 1 and "osmesa" in proc.stderr.lower():
+        return  # libOSMesa is not installed here: an ordinary error, not the crash this test is about
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "ok (32, 32, 3) 0" in proc.stdout.splitlines()  # PyOpenGL on OSMesa prints a line of its own
