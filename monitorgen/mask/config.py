@@ -118,6 +118,12 @@ class MaskConfig:
     opacity_screen_sigma: float = 8.0
     opacity_iterations: int = 12
     opacity_reject: float = 0.05
+    # Classes whose objects are mostly a nearly clear film (a pouch): under glare the growth may take the
+    # film for screen. Where it took part of such an object's footprint and, just inside the footprint's
+    # edge, the faint pixels dim the screen's pair difference just outside by at least film_min_step on
+    # average (a region-level test), the level is refitted without growing there (pipeline._recover_films).
+    film_classes: tuple[str, ...] = ("medical_bag",)
+    film_min_step: float = 0.04
     # Screen regions smaller than this (px at 480 x 480) do not seed the level fit.
     min_seed_area: int = 400
     # A pixel is object when its (smoothed) opacity passes max(alpha_threshold, alpha_noise_factor x the

@@ -112,6 +112,23 @@ def footprint(obj: PlacedObject, camera: Camera, margin: int, out: np.ndarray | 
     return target.view(bool) if out is None else target
 
 
+def core_footprint(obj: PlacedObject, camera: Camera, out: np.ndarray) -> np.ndarray:
+    """Draw (value 1) into ``out`` (uint8) where both the bottom and the top face of the object's bounding
+    box project: the pixels its box covers from every height, the object's body seen through its top
+    rather than the sides of a tilted box's silhouette."""
+    uv, front = camera.project(obj.corners())
+    if not front.all():
+        return out
+    faces = []
+    for z in (0, 1):  # corners() alternates bottom (z = 0) and top (z = 2 hz)
+        face = np.zeros_like(out)
+        hull = cv2.convexHull(np.rint(uv[z::2]).astype(np.int32))
+        cv2.fillConvexPoly(face, hull, 1)
+        faces.append(face)
+    out |= faces[0] & faces[1]
+    return out
+
+
 @dataclass
 class Instance:
     """One labelled object instance: its id in the label map, class, pixel count and the placed object."""
@@ -136,11 +153,14 @@ def _disc(radius: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
 
 
-def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator):
+def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator,
+                       films: list[tuple[np.ndarray, np.ndarray]] | None = None):
     """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background).
 
     ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
     ``background`` is it grown into the glare by the level fit (see :func:`steps.screen_level`).
+    ``films``: (core footprint, hull, dilated footprint) of each placed object of a film class; where the growth
+    took a clear film for screen, the film is recovered (see :func:`_recover_films`).
     """
     blue_c = steps.close_channels(blue, config.close_kernel)
     black_c = steps.close_channels(black, config.close_kernel)
@@ -190,10 +210,67 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                                iterations=config.opacity_iterations,
                                                reject=config.opacity_reject, return_background=True)
+        alpha = steps.opacity(blue, black, level)
+        if films:
+            _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config)
     else:
         background, level = screen, 255.0
-    alpha = steps.opacity(blue, black, level)
+        alpha = steps.opacity(blue, black, level)
     return blue_c, black_c, screen, alpha, background
+
+
+def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config) -> None:
+    """Undo the level's growth over a nearly clear film under glare (``alpha`` and ``background`` in place).
+
+    Glare washes the screen out of its HSV range and the level fit grows into it ring by ring (cells of
+    opacity below ``opacity_reject``). A clear film under the glare has no step there: its faintest cells
+    join, the refitted level sinks towards the film's own, the next ring joins, and the film is taken for
+    screen. A box corner that the object does not fill (a drainage bag's outlet, a tab) is screen under
+    the same glare and must be grown into, so the test is local, at the edge of the object's projected
+    footprint (``films``: its core, undilated hull and dilated footprint): just inside the hull (3-8 px)
+    a film dims the screen's pair difference by its opacity against the same difference just outside
+    (2-6 px, screen pixels, a local normalised mean: the glare is smooth over 10 px), bare screen does
+    not. Where the growth took at least ``min_object_area`` pixels of a film object's core and that
+    region-level step over the inner band's faint pixels (opacity below ``alpha_threshold``) is at least
+    ``film_min_step`` and four standard errors, the level is fitted again with the growth kept out of
+    those objects' cores, and their dilated footprints take its opacity and background.
+    """
+    films_found = []
+    for core, hull, near in films:
+        grown = background & ~screen & core
+        if cv2.countNonZero(grown.view(np.uint8)) < config.min_object_area:
+            continue
+        ys, xs = _bbox(near, 2)
+        hull_w = hull[ys, xs].view(np.uint8)
+        inside = cv2.distanceTransform(hull_w, cv2.DIST_L2, 3)
+        outside = cv2.distanceTransform(1 - hull_w, cv2.DIST_L2, 3)
+        band_in = (inside >= 3) & (inside <= 8) & (alpha[ys, xs] < config.alpha_threshold)
+        band_out = ((outside >= 2) & (outside <= 6) & background[ys, xs]).astype(np.float32)
+        d = steps.pair_difference(blue_c[ys, xs], black_c[ys, xs]).astype(np.float32)
+        num = cv2.GaussianBlur(d * band_out, (0, 0), 4.0)
+        den = cv2.GaussianBlur(band_out, (0, 0), 4.0)
+        ok = band_in & (den > 0.02)
+        n = int(np.count_nonzero(ok))
+        if n < config.min_part_area:
+            continue
+        step = 1.0 - d[ok] / np.maximum(num[ok] / den[ok], 1.0)
+        mean, sd = float(step.mean()), float(step.std())
+        if mean >= config.film_min_step and mean >= 4.0 * sd / np.sqrt(n):
+            films_found.append((core, near))
+    if not films_found:
+        return
+    keep_out = films_found[0][0].copy()
+    for core, _ in films_found[1:]:
+        keep_out |= core
+    level2, background2 = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
+                                             iterations=config.opacity_iterations, reject=config.opacity_reject,
+                                             return_background=True, keep_out=keep_out)
+    for _, near in films_found:
+        ys, xs = _bbox(near, 0)
+        m = near[ys, xs]
+        alpha2 = steps.opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
+        alpha[ys, xs][m] = alpha2[m]
+        background[ys, xs][m] = background2[ys, xs][m]
 
 
 def _seed_from_half(screen_q: np.ndarray, min_area: int) -> np.ndarray:
@@ -328,13 +405,6 @@ def mask_pose(
     cfg = _scaled(config, h, w)
     retain_freed_memory()
 
-    # Steps 1-3: screen and opacity from the blue frame and the pair.
-    blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng)
-    alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
-    # The screen's opacity noise, from every 3rd pixel in each direction (plenty for a median).
-    sub_bg = background[::3, ::3]
-    noise = _robust_sd(alpha_s[::3, ::3][sub_bg]) if sub_bg.any() else 0.0
-    threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
     # Footprints as one label image (placed objects do not overlap in training scenes; where two
     # dilated footprints meet, the later one wins the few shared pixels).
     if len(placed) < 255:
@@ -345,6 +415,20 @@ def mask_pose(
         feet = np.zeros((h, w), np.int32)
         for i, o in enumerate(placed):
             feet[footprint(o, camera, cfg.footprint_margin)] = i + 1
+    # Objects of a film class (a clear pouch): the level's growth into glare may take their film.
+    films = []
+    for i, o in enumerate(placed):
+        if L.SEMANTIC_CLASSES[o.class_id] in cfg.film_classes:
+            core = core_footprint(o, camera, np.zeros((h, w), np.uint8)).view(bool)
+            films.append((core, footprint(o, camera, 0), feet == i + 1))
+
+    # Steps 1-3: screen and opacity from the blue frame and the pair.
+    blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng, films)
+    alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
+    # The screen's opacity noise, from every 3rd pixel in each direction (plenty for a median).
+    sub_bg = background[::3, ::3]
+    noise = _robust_sd(alpha_s[::3, ::3][sub_bg]) if sub_bg.any() else 0.0
+    threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
     void = _void_region(alpha_s, feet > 0, cfg)
 
     # Steps 3-4: object candidates by opacity; steps 5-6: the black frame inside the non-screen pixels:

@@ -584,7 +584,7 @@ def area_mean(image: np.ndarray, factor: int) -> np.ndarray:
 
 def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
                  downsample: int = 4, iterations: int = 0, reject: float = 0.05,
-                 return_background: bool = False):
+                 return_background: bool = False, keep_out: np.ndarray | None = None):
     """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
 
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
@@ -597,7 +597,10 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     ``reject`` join it and the level is fitted again. A glare spot washes the blue frame's colour out of
     the screen's HSV range, but its level falls smoothly, so it joins ring by ring; an object's edge is a
     step in opacity and never does. With ``return_background`` also returns the grown background mask
-    (full resolution).
+    (full resolution). ``keep_out`` (full resolution) marks where the growth may not go: the placed
+    objects' projected footprints. A nearly clear film under a glare spot is no step: its opacity at its
+    rim is below ``reject``, the refitted level sinks to the film's, and ring by ring the growth would
+    take the whole film for screen; the level there is filled in from around it instead.
     """
     d = pair_difference(blue, black)
     h, w = d.shape
@@ -638,6 +641,8 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     grown = np.zeros(d_s.shape, bool)
     # Cells not wholly background yet; a grown cell becomes wholly background (weight 1) and leaves.
     open_cells = m_s < 0.999
+    if keep_out is not None and iterations > 0:
+        open_cells &= area_mean(keep_out.view(np.uint8).astype(np.float32), downsample) <= 0.0
     for _ in range(iterations):
         new = (1.0 - d_s / level_s < reject) & open_cells
         if not new.any():
