@@ -177,6 +177,45 @@ def test_screen_level_follows_a_gradient_so_opacity_stays_flat():
     assert np.abs(est[inside] - 0.25).max() < 0.05
 
 
+def _film_under_glare(h: int = 128, w: int = 128):
+    """A pair whose screen level sinks smoothly under a glare spot (the blue channel clips there), with a
+    nearly clear film (opacity ramping 0.02 -> 0.12 across it, soft edges) lying under the spot."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    spot = np.exp(-((yy - 64) ** 2 + (xx - 64) ** 2) / (2 * 30.0 ** 2))
+    light = 20 + 40 * spot  # the glare in the black frame
+    level = 200 * (1 - 0.15 * spot)
+    rect = np.zeros((h, w), bool)
+    rect[40:88, 34:94] = True
+    film = np.zeros((h, w), np.float32)
+    film[rect] = np.broadcast_to(np.linspace(0.02, 0.12, 60, dtype=np.float32), (48, 60)).ravel()
+    film = cv2.GaussianBlur(film, (0, 0), 1.5)
+    black = np.repeat(np.clip(np.rint(light), 0, 255).astype(np.uint8)[..., None], 3, axis=2)
+    blue = black.copy()
+    blue[..., 2] = np.clip(np.rint(light + level * (1 - film)), 0, 255).astype(np.uint8)
+    seed = (yy - 64) ** 2 + (xx - 64) ** 2 > 50 ** 2  # the HSV screen: the glare washed the rest out
+    return blue, black, rect, seed
+
+
+def test_screen_level_growth_kept_out_of_a_footprint_spares_a_clear_film_under_glare():
+    blue, black, rect, seed = _film_under_glare()
+    inner = np.zeros_like(rect)
+    inner[44:84, 38:90] = True
+    around = ~cv2.dilate(rect.view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
+    kw = dict(sigma=8.0, iterations=12, reject=0.05, return_background=True)
+    level, grown = steps.screen_level(blue, black, seed, **kw)
+    free = steps.opacity(blue, black, level)
+    # Ring by ring the growth takes the film for screen: the level sinks to the film's own.
+    assert grown[inner].mean() > 0.5
+    assert np.median(free[inner]) < 0.035  # the film's median opacity is 0.07
+    level, grown = steps.screen_level(blue, black, seed, keep_out=rect, **kw)
+    kept = steps.opacity(blue, black, level)
+    assert not grown[rect].any()
+    assert np.median(kept[inner]) > 0.06
+    # Outside the footprint the growth still follows the glare: the screen there stays clear.
+    assert grown[around].all()
+    assert kept[around].max() < 0.03
+
+
 def test_own_colour_unpremultiplies():
     black = np.array([[[70, 50, 30], [10, 10, 10]]], np.uint8)
     alpha = np.array([[0.5, 0.0]], np.float32)
