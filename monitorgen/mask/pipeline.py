@@ -112,21 +112,45 @@ def footprint(obj: PlacedObject, camera: Camera, margin: int, out: np.ndarray | 
     return target.view(bool) if out is None else target
 
 
-def core_footprint(obj: PlacedObject, camera: Camera, out: np.ndarray) -> np.ndarray:
-    """Draw (value 1) into ``out`` (uint8) where both the bottom and the top face of the object's bounding
-    box project: the pixels its box covers from every height, the object's body seen through its top
-    rather than the sides of a tilted box's silhouette."""
-    uv, front = camera.project(obj.corners())
-    if not front.all():
-        return out
-    faces = []
-    for z in (0, 1):  # corners() alternates bottom (z = 0) and top (z = 2 hz)
-        face = np.zeros_like(out)
-        hull = cv2.convexHull(np.rint(uv[z::2]).astype(np.int32))
-        cv2.fillConvexPoly(face, hull, 1)
-        faces.append(face)
-    out |= faces[0] & faces[1]
-    return out
+@dataclass(frozen=True)
+class FilmFootprint:
+    """Where a placed object of a film class may lie, on a window ``(ys, xs)`` of the frame: ``core``, what
+    both the bottom and the top face of its bounding box cover (its body seen from every height, not the
+    sides of a tilted box's silhouette), ``hull`` its projected box, ``near`` the hull dilated by
+    ``margin`` (the footprint that assigns regions to it)."""
+
+    ys: slice
+    xs: slice
+    core: np.ndarray
+    hull: np.ndarray
+    near: np.ndarray
+
+    @classmethod
+    def project(cls, obj: PlacedObject, camera: Camera, margin: int) -> "FilmFootprint | None":
+        uv, front = camera.project(obj.corners())
+        if not front.all():
+            return None
+        pts = np.rint(uv).astype(np.int32)
+        x0, y0 = np.maximum(pts.min(axis=0) - margin - 2, 0)
+        x1 = min(camera.width, int(pts[:, 0].max()) + margin + 3)
+        y1 = min(camera.height, int(pts[:, 1].max()) + margin + 3)
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return None
+        pts = pts - np.array([x0, y0], np.int32)
+        shape = (int(y1 - y0), int(x1 - x0))
+        faces = []
+        for z in (0, 1):  # corners() alternates bottom (z = 0) and top (z = 2 hz)
+            face = np.zeros(shape, np.uint8)
+            cv2.fillConvexPoly(face, cv2.convexHull(np.ascontiguousarray(pts[z::2])), 1)
+            faces.append(face)
+        hull_pts = cv2.convexHull(pts)
+        hull = np.zeros(shape, np.uint8)
+        cv2.fillConvexPoly(hull, hull_pts, 1)
+        near = hull.copy()
+        if margin > 0:
+            cv2.polylines(near, [hull_pts], True, 1, thickness=2 * margin + 1)
+        return cls(slice(int(y0), int(y1)), slice(int(x0), int(x1)), (faces[0] & faces[1]).view(bool),
+                   hull.view(bool), near.view(bool))
 
 
 @dataclass
@@ -154,12 +178,12 @@ def _disc(radius: int) -> np.ndarray:
 
 
 def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator,
-                       films: list[tuple[np.ndarray, np.ndarray]] | None = None):
+                       films: list[FilmFootprint] | None = None):
     """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background).
 
     ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
     ``background`` is it grown into the glare by the level fit (see :func:`steps.screen_level`).
-    ``films``: (core footprint, hull, dilated footprint) of each placed object of a film class; where the growth
+    ``films``: the footprints of the placed objects of a film class; where the growth
     took a clear film for screen, the film is recovered (see :func:`_recover_films`).
     """
     blue_c = steps.close_channels(blue, config.close_kernel)
@@ -236,17 +260,17 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
     those objects' cores, and their dilated footprints take its opacity and background.
     """
     films_found = []
-    for core, hull, near in films:
-        grown = background & ~screen & core
+    for film in films:
+        ys, xs = film.ys, film.xs
+        grown = background[ys, xs] & ~screen[ys, xs] & film.core
         if cv2.countNonZero(grown.view(np.uint8)) < config.min_object_area:
             continue
-        ys, xs = _bbox(near, 2)
-        hull_w = hull[ys, xs].view(np.uint8)
+        hull_w = film.hull.view(np.uint8)
         inside = cv2.distanceTransform(hull_w, cv2.DIST_L2, 3)
         outside = cv2.distanceTransform(1 - hull_w, cv2.DIST_L2, 3)
         band_in = (inside >= 3) & (inside <= 8) & (alpha[ys, xs] < config.alpha_threshold)
         band_out = ((outside >= 2) & (outside <= 6) & background[ys, xs]).astype(np.float32)
-        d = steps.pair_difference(blue_c[ys, xs], black_c[ys, xs]).astype(np.float32)
+        d = steps.pair_difference(blue_c[ys, xs], black_c[ys, xs])
         num = cv2.GaussianBlur(d * band_out, (0, 0), 4.0)
         den = cv2.GaussianBlur(band_out, (0, 0), 4.0)
         ok = band_in & (den > 0.02)
@@ -256,18 +280,17 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         step = 1.0 - d[ok] / np.maximum(num[ok] / den[ok], 1.0)
         mean, sd = float(step.mean()), float(step.std())
         if mean >= config.film_min_step and mean >= 4.0 * sd / np.sqrt(n):
-            films_found.append((core, near))
+            films_found.append(film)
     if not films_found:
         return
-    keep_out = films_found[0][0].copy()
-    for core, _ in films_found[1:]:
-        keep_out |= core
+    keep_out = np.zeros(alpha.shape, bool)
+    for film in films_found:
+        keep_out[film.ys, film.xs] |= film.core
     level2, background2 = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                              iterations=config.opacity_iterations, reject=config.opacity_reject,
                                              return_background=True, keep_out=keep_out)
-    for _, near in films_found:
-        ys, xs = _bbox(near, 0)
-        m = near[ys, xs]
+    for film in films_found:
+        ys, xs, m = film.ys, film.xs, film.near
         alpha2 = steps.opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
         alpha[ys, xs][m] = alpha2[m]
         background[ys, xs][m] = background2[ys, xs][m]
@@ -416,11 +439,8 @@ def mask_pose(
         for i, o in enumerate(placed):
             feet[footprint(o, camera, cfg.footprint_margin)] = i + 1
     # Objects of a film class (a clear pouch): the level's growth into glare may take their film.
-    films = []
-    for i, o in enumerate(placed):
-        if L.SEMANTIC_CLASSES[o.class_id] in cfg.film_classes:
-            core = core_footprint(o, camera, np.zeros((h, w), np.uint8)).view(bool)
-            films.append((core, footprint(o, camera, 0), feet == i + 1))
+    films = [f for f in (FilmFootprint.project(o, camera, cfg.footprint_margin) for o in placed
+                         if L.SEMANTIC_CLASSES[o.class_id] in cfg.film_classes) if f is not None]
 
     # Steps 1-3: screen and opacity from the blue frame and the pair.
     blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng, films)
