@@ -576,12 +576,14 @@ def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges
 def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: np.ndarray, noise: float,
                               cfg: MaskConfig) -> np.ndarray:
     """Filling the outer contour closes every hole; a hole where the screen shows with no opacity at all
-    (a hanging lug's hole) is real and opens again: its lower quartile of opacity is within the screen's
-    noise of zero. Holes with opacity (a clear film, however faint) stay closed."""
+    (a hanging lug's hole) is real and opens again: its lower quartile of opacity is within twice the
+    screen's noise of zero. Holes with opacity (a clear film, however faint) stay closed."""
     holes = filled & ~candidate
-    # A hole whose lower quartile lies below the noise holds pixels below it: holes without any such
-    # pixel cannot open, and usually no hole has one (the test is then one comparison).
-    tau = max(noise, 0.005)
+    # A hole whose lower quartile lies below twice the noise holds pixels below it: holes without any
+    # such pixel cannot open, and usually no hole has one (the test is then one comparison). Twice: the
+    # level inside a small hole is filled in from around it and can be off by about one noise (a lug's
+    # hole on seed 1's capture kept a lower quartile of 1.6 noise and stayed closed at one noise).
+    tau = max(2.0 * noise, 0.005)
     low = holes & (alpha < tau)
     if not low.any():
         return filled
