@@ -179,7 +179,8 @@ def _disc(radius: int) -> np.ndarray:
 
 def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator,
                        films: list[FilmFootprint] | None = None):
-    """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background).
+    """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background,
+    film: the cores of the films recovered under glare, or None).
 
     ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
     ``background`` is it grown into the glare by the level fit (see :func:`steps.screen_level`).
@@ -223,6 +224,7 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     screen_q = screen
     if f > 1:
         screen = cv2.resize(screen.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
+    film = None  # the cores of the films found under glare (_recover_films)
     if config.opacity_screen == "estimated":
         # Only large screen regions seed the level: a speck of "screen" inside an object (one cluster's
         # stray pixels) would pull the level down to the object's and let the growth eat it.
@@ -236,14 +238,14 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
                                                reject=config.opacity_reject, return_background=True)
         alpha = steps.opacity(blue, black, level)
         if films:
-            _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config)
+            film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config)
     else:
         background, level = screen, 255.0
         alpha = steps.opacity(blue, black, level)
-    return blue_c, black_c, screen, alpha, background
+    return blue_c, black_c, screen, alpha, background, film
 
 
-def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config) -> None:
+def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config):
     """Undo the level's growth over a nearly clear film under glare (``alpha`` and ``background`` in place).
 
     Glare washes the screen out of its HSV range and the level fit grows into it ring by ring (cells of
@@ -282,7 +284,7 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         if mean >= config.film_min_step and mean >= 4.0 * sd / np.sqrt(n):
             films_found.append(film)
     if not films_found:
-        return
+        return None
     keep_out = np.zeros(alpha.shape, bool)
     for film in films_found:
         keep_out[film.ys, film.xs] |= film.core
@@ -294,6 +296,7 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         alpha2 = steps.opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
         alpha[ys, xs][m] = alpha2[m]
         background[ys, xs][m] = background2[ys, xs][m]
+    return keep_out
 
 
 def _seed_from_half(screen_q: np.ndarray, min_area: int) -> np.ndarray:
@@ -443,7 +446,7 @@ def mask_pose(
                          if L.SEMANTIC_CLASSES[o.class_id] in cfg.film_classes) if f is not None]
 
     # Steps 1-3: screen and opacity from the blue frame and the pair.
-    blue_c, black_c, screen, alpha, background = screen_and_opacity(blue, black, cfg, rng, films)
+    blue_c, black_c, screen, alpha, background, film = screen_and_opacity(blue, black, cfg, rng, films)
     alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
     # The screen's opacity noise, from every 3rd pixel in each direction (plenty for a median).
     sub_bg = background[::3, ::3]
@@ -461,11 +464,15 @@ def mask_pose(
     masked = cv2.copyTo(own_light, (~screen & ~void).view(np.uint8), np.zeros_like(own_light))
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
     candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
+    if film is not None:
+        # A film found under glare (_recover_films: its rim dims the screen at the footprint's edge) covers
+        # its core footprint, however faint parts of it read against a level filled in from around it.
+        candidate |= film & ~void
     filled, _ = steps.outer_contours_filled(candidate, cfg.min_object_area)
 
     # Step 7: outlines refined to the half-opacity line; then see-through holes open again.
     refined = _refine_edges(filled, alpha_s, cfg) & ~void
-    refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg)
+    refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg, film)
     comp, n = steps.object_masks(refined, cfg.min_object_area)
     if n < 255:  # 8-bit labels: every look-up below is one cv2.LUT
         comp = comp.astype(np.uint8)
@@ -574,11 +581,16 @@ def part_labels(hsv_own: np.ndarray, alpha: np.ndarray, mask: np.ndarray, ranges
 
 
 def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: np.ndarray, noise: float,
-                              cfg: MaskConfig) -> np.ndarray:
+                              cfg: MaskConfig,
+                              keep_closed: np.ndarray | None = None) -> np.ndarray:
     """Filling the outer contour closes every hole; a hole where the screen shows with no opacity at all
     (a hanging lug's hole) is real and opens again: its lower quartile of opacity is within twice the
-    screen's noise of zero. Holes with opacity (a clear film, however faint) stay closed."""
+    screen's noise of zero. Holes with opacity (a clear film, however faint) stay closed, and so does any
+    hole in ``keep_closed`` (the cores of the films that :func:`_recover_films` found: a pouch's faintest
+    film, its level filled in from around it, can read as clear)."""
     holes = filled & ~candidate
+    if keep_closed is not None:
+        holes &= ~keep_closed
     # A hole whose lower quartile lies below twice the noise holds pixels below it: holes without any
     # such pixel cannot open, and usually no hole has one (the test is then one comparison). Twice: the
     # level inside a small hole is filled in from around it and can be off by about one noise (a lug's
