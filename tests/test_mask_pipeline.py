@@ -166,3 +166,55 @@ def test_retain_freed_memory_is_idempotent_and_on_glibc_only():
     glibc = platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
     assert retain_freed_memory() is glibc
     assert retain_freed_memory() is glibc
+
+
+def _glare_pair(film: bool):
+    """A 128 px pair: the screen level sinks under a glare spot; with ``film``, a nearly clear film (opacity
+    0.02 -> 0.12 across it, soft edges) fills the box [40:88, 34:94] under the spot."""
+    import cv2
+
+    h = w = 128
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    spot = np.exp(-((yy - 64) ** 2 + (xx - 64) ** 2) / (2 * 30.0 ** 2))
+    light = 20 + 40 * spot
+    box = np.zeros((h, w), bool)
+    box[40:88, 34:94] = True
+    opacity = np.zeros((h, w), np.float32)
+    if film:
+        opacity[box] = np.broadcast_to(np.linspace(0.02, 0.12, 60, dtype=np.float32), (48, 60)).ravel()
+        opacity = cv2.GaussianBlur(opacity, (0, 0), 1.5)
+    black = np.repeat(np.clip(np.rint(light), 0, 255).astype(np.uint8)[..., None], 3, axis=2)
+    blue = black.copy()
+    blue[..., 2] = np.clip(np.rint(light + 200 * (1 - 0.15 * spot) * (1 - opacity)), 0, 255).astype(np.uint8)
+    screen = (yy - 64) ** 2 + (xx - 64) ** 2 > 50 ** 2  # the glare washed the rest out of the HSV range
+    return blue, black, box, screen
+
+
+@pytest.mark.parametrize("film", [True, False])
+def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(film):
+    import cv2
+
+    from monitorgen.mask import steps
+    from monitorgen.mask.pipeline import FilmFootprint, _recover_films
+
+    blue, black, box, screen = _glare_pair(film)
+    cfg = MaskConfig().scaled(128, 128)
+    level, background = steps.screen_level(blue, black, screen, cfg.opacity_screen_sigma,
+                                           iterations=cfg.opacity_iterations, reject=cfg.opacity_reject,
+                                           return_background=True)
+    alpha = steps.opacity(blue, black, level)
+    inner = cv2.erode(box.view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
+    assert background[inner].mean() > 0.5  # the growth took the box (film or not) for screen
+    core = cv2.erode(box.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
+    near = cv2.dilate(box.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
+    fp = FilmFootprint(slice(0, 128), slice(0, 128), core, box, near)
+    found = _recover_films(blue, black, blue, black, screen, screen, alpha, background, [fp], cfg)
+    if film:
+        # The film's rim dims the screen at the box's edge: found, its opacity (median 0.07) restored.
+        assert found is not None and found[core].all()
+        assert np.median(alpha[inner]) > 0.06
+        assert not background[core].any()
+    else:
+        # Bare screen under the same glare: no step at the box's edge, nothing changes.
+        assert found is None
+        assert np.median(alpha[inner]) < 0.01
