@@ -11,7 +11,9 @@ Per pose (paper section 2.2.2, variant B, steps 1..8; the details are in docs/ma
    HSV range whose pair difference agrees are screen; the screen's own blue-minus-black level, fitted on
    them and grown into glare, gives the opacity ``alpha`` of every pixel; object candidates = opacity above
    a noise-adaptive threshold; their outer contours are filled (holes closed, except see-through holes
-   such as a hanging lug's, where the screen shows with no opacity);
+   such as a hanging lug's, where the screen shows with no opacity). A clear film that the level's growth
+   took for screen under glare is found by its rim at its placed footprint's edge and recovered
+   (:func:`_recover_films`);
 4. the object masks, one per separate region;
 5. the blue frame's non-screen pixels applied to the black frame; 6. there, after the closing, the HSV
    value (channel maximum) of the object's own light above the screen's light (black level, glare)
