@@ -12,6 +12,8 @@ DEMO_DIR ?= out/demo
 
 .PHONY: setup demo test bench clean gl
 
+# `gl` runs on every demo/test/bench (a quick check): MUJOCO_GL may name another backend than at set-up.
+
 setup: $(STAMP)
 
 gl:
@@ -24,13 +26,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	@touch $(STAMP)
 
-demo: setup
+demo: setup gl
 	$(PY) -m monitorgen.demo --out $(DEMO_DIR)
 
-test: setup
+test: setup gl
 	$(PY) -m pytest -q
 
-bench: setup
+bench: setup gl
 	$(PY) -m benchmarks
 
 clean:
