@@ -427,7 +427,11 @@ def grow_to_half_opacity(region: np.ndarray, alpha: np.ndarray, allowed: np.ndar
     # Beyond the edge: the lowest opacity of the object nearby; for the object's own outermost pixels
     # (next to the screen) the screen's 0.
     a_out = cv2.erode(np.where(allowed | region, alpha, 1.0).astype(np.float32), np.ones((k, k), np.uint8))
-    at_outline = cv2.dilate((~(allowed | region)).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    # Within outside_px of the object's outline what lies beyond is the screen (0), not the object's own
+    # blurred ramp that the window also sees: without this the ramp's inner pixels compare against the
+    # ramp's outer ones, fail, and the geodesic growth never reaches the outline (seed 1's seal lost its
+    # cap's outer ring, ~90 px, to "other").
+    at_outline = cv2.dilate((~(allowed | region)).astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
     a_out[at_outline] = 0.0
     ok = (alpha >= 0.5 * (a_in + a_out)) & allowed
     return geodesic_grow(region, ok, steps_px)
