@@ -218,3 +218,26 @@ def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(fil
         # Bare screen under the same glare: no step at the box's edge, nothing changes.
         assert found is None
         assert np.median(alpha[inner]) < 0.01
+
+
+@pytest.mark.parametrize("dims_black", [True, False])
+def test_shadows_drops_a_faint_region_darker_than_the_screen_light_and_keeps_a_film(dims_black):
+    # A faint region (opacity 0.12) next to an opaque object: a cast shadow on the screen dims the black
+    # frame's light below the screen's (own light < 0), a film adds its own light (own light > 0).
+    from monitorgen.mask.pipeline import _shadows
+
+    rng = np.random.default_rng(0)
+    cfg = MaskConfig().scaled(128, 128)
+    alpha = np.zeros((128, 128), np.float32)
+    alpha[30:90, 20:60] = 0.8
+    alpha[30:90, 60:75] = 0.12
+    own = rng.normal(0.0, 1.5, alpha.shape).astype(np.float32)
+    own[30:90, 20:60] += 30.0
+    own[30:90, 60:75] += -6.0 if dims_black else 6.0
+    candidate = alpha >= 0.08
+    shadow = _shadows(candidate, alpha, own, cfg)
+    assert not shadow[30:90, 20:60].any()  # the opaque object is never a shadow
+    if dims_black:
+        assert shadow[30:90, 60:75].all() and not shadow[~candidate].any()
+    else:
+        assert not shadow.any()

@@ -273,6 +273,22 @@ def test_grow_to_half_opacity_stops_at_the_half_level():
         assert got[3].tolist() == [False, False, False, joins, True, True, True]
 
 
+def test_grow_to_half_opacity_reaches_the_outline_through_a_blurred_ramp():
+    # An opaque part at the object's outline, its edge blurred over three pixels: the ramp's inner pixel
+    # (0.6) lies above the half line against the screen beyond (0.475) but below it against the ramp's
+    # own outer pixel (0.3), which a window of the object alone would take for "beyond".
+    alpha = np.array([[0.0, 0.0, 0.3, 0.6, 0.95, 0.95, 0.95, 0.95]], np.float32).repeat(7, 0)
+    obj = alpha > 0.1
+    region = alpha >= 0.9
+    got = steps.grow_to_half_opacity(region, alpha, obj, 3)
+    assert got[3].tolist() == [False, False, False, True, True, True, True, True]
+    # Far from the outline, an opaque part over a film still stops at its half line against the film.
+    film = np.array([[0.4] * 6 + [0.55, 0.75, 1.0, 1.0, 1.0]], np.float32).repeat(9, 0)
+    inside = np.ones(film.shape, bool)
+    got = steps.grow_to_half_opacity(film >= 0.9, film, inside, 3)
+    assert got[4].tolist() == [False] * 7 + [True] * 4
+
+
 def test_part_regions_drops_small_matches_to_the_fallback():
     obj = np.ones((20, 20), bool)
     hsv = np.zeros((20, 20, 3), np.uint8)

@@ -131,6 +131,12 @@ class MaskConfig:
     alpha_threshold: float = 0.08
     alpha_noise_factor: float = 4.0
     alpha_smooth_sigma: float = 0.8
+    # Shadows: the screen reflects some room light, so an object's cast shadow reads as a faint opacity;
+    # a region of candidates fainter than shadow_max_alpha whose median light in the black frame lies at
+    # least shadow_min_darkening levels below the screen's there is a shadow (a film adds its own light).
+    # shadow_max_alpha 0 turns the test off.
+    shadow_max_alpha: float = 0.25
+    shadow_min_darkening: float = 2.0
     # Void (bezel, table): opaque regions (median opacity >= void_min_alpha) touching the image border
     # outside every placed object's footprint; the screen is everything else.
     void_min_alpha: float = 0.9

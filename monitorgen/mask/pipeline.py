@@ -466,6 +466,8 @@ def mask_pose(
     masked = cv2.copyTo(own_light, (~screen & ~void).view(np.uint8), np.zeros_like(own_light))
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
     candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
+    if cfg.shadow_max_alpha > 0:
+        candidate &= ~_shadows(candidate, alpha_s, own_light, cfg)
     if film is not None:
         # A film found under glare (_recover_films: its rim dims the screen at the footprint's edge) covers
         # its core footprint, however faint parts of it read against a level filled in from around it.
@@ -523,6 +525,46 @@ def mask_pose(
     near = cv2.dilate(objects.view(np.uint8), _disc(1))
     matte = cv2.copyTo(alpha, near, np.zeros_like(alpha))
     return PoseMasks(L.LabelMap(semantic, instance, part), matte, instances, dropped)
+
+
+def _shadows(candidate: np.ndarray, alpha: np.ndarray, own_light: np.ndarray, cfg: MaskConfig) -> np.ndarray:
+    """The faint candidate regions that are an object's shadow on the screen, not an object.
+
+    The screen reflects some room light (``monitorgen.render``: its brightness is ``e + (1 - e) L(x)``),
+    so an object's cast shadow dims the blue frame's screen more than the black one's, and the pair
+    difference reads as a faint opacity (0.07-0.19 on seed 5's drainage bag). It dims the black frame's
+    screen light as well, while a film in front of the screen adds its own light to it: a region of
+    faint candidates (smoothed opacity below ``shadow_max_alpha``, at least ``min_object_area`` pixels)
+    whose median own light in the black frame lies ``shadow_min_darkening`` levels or more below the
+    screen's light there is a shadow. Regions, not pixels: per pixel the two overlap in the noise."""
+    out = np.zeros(candidate.shape, bool)
+    faint = candidate & (alpha < cfg.shadow_max_alpha)
+    # The median lies at or below -t exactly when at least half the region's pixels do: a shadow region
+    # holds at least min_object_area / 2 dark pixels, and most poses hold none (the labelling skipped).
+    dark = faint & (own_light <= -cfg.shadow_min_darkening)
+    if 2 * cv2.countNonZero(dark.view(np.uint8)) < cfg.min_object_area:
+        return out
+    ys, xs = _bbox(faint, 0)
+    ys, xs = _even(ys, faint.shape[0]), _even(xs, faint.shape[1])
+    # Regions labelled at half resolution (a 2 x 2 block belongs when any of its pixels is faint; the
+    # labelling of a mostly empty frame-sized window is the cost), their faint and dark pixels counted
+    # at full resolution: 2 x 2 means of 0/64 planes are the counts times 16, exactly.
+    f_w, d_w = faint[ys, xs], dark[ys, xs]
+    hh, ww = f_w.shape[0] // 2, f_w.shape[1] // 2
+    f_count = cv2.resize(f_w.view(np.uint8) * np.uint8(64), (ww, hh), interpolation=cv2.INTER_AREA)
+    d_count = cv2.resize(d_w.view(np.uint8) * np.uint8(64), (ww, hh), interpolation=cv2.INTER_AREA)
+    n, comp, _ = steps.components(f_count > 0)
+    if n <= 1:
+        return out
+    area = np.bincount(comp.ravel(), weights=f_count.ravel(), minlength=n) / 16.0
+    n_dark = np.bincount(comp.ravel(), weights=d_count.ravel(), minlength=n) / 16.0
+    shadow = ((area >= cfg.min_object_area) & (2 * n_dark >= area)).astype(np.uint8)
+    shadow[0] = 0
+    if shadow.any():
+        half = steps.relabel(comp, shadow) if n <= 256 else shadow[comp]
+        full = cv2.resize(half, (2 * ww, 2 * hh), interpolation=cv2.INTER_NEAREST)
+        out[ys, xs][: 2 * hh, : 2 * ww] = full.view(bool) & f_w[: 2 * hh, : 2 * ww]
+    return out
 
 
 def _robust_sd(values: np.ndarray) -> float:
