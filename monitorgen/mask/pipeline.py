@@ -477,12 +477,18 @@ def mask_pose(
     # Step 7: outlines refined to the half-opacity line; then see-through holes open again.
     refined = _refine_edges(filled, alpha_s, cfg) & ~void
     refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg, film)
-    comp, n = steps.object_masks(refined, cfg.min_object_area)
+    # Every region lies inside the regions' bounding box: label, count and look up there only (a
+    # window's raster order is the frame's, so the same labels; outside it every table gives its entry 0).
+    win = _bbox(refined, 0)
+    if win[0].stop <= win[0].start or win[1].stop <= win[1].start:
+        win = (slice(0, h), slice(0, w))
+    comp, n = steps.object_masks(refined[win], cfg.min_object_area)
     if n < 255:  # 8-bit labels: every look-up below is one cv2.LUT
         comp = comp.astype(np.uint8)
 
-    # Instances and classes: each region goes to the placed object whose footprint it overlaps most.
-    overlap = _overlaps(comp, n, feet, len(placed))
+    # Instances and classes: each region goes to the placed object whose footprint it overlaps most
+    # (row 0, the pixels of no region, counts only the window's and is never used).
+    overlap = _overlaps(comp, n, feet[win], len(placed))
     sizes = overlap.sum(axis=1)  # pixels per region
     overlap[:, 0] = 0  # outside every footprint
     region_owner = np.where(overlap.max(axis=1) > 0, overlap.argmax(axis=1) - 1, -1)
@@ -495,10 +501,13 @@ def mask_pose(
             sem_of[r] = placed[region_owner[r]].class_id
             inst_of[r] = placed[region_owner[r]].instance
     # Regions never lie on void (refined excludes it): table where no object, void on top.
-    semantic = steps.relabel(comp, np.where(sem_of > 0, sem_of, L.TABLE).astype(np.uint8))
+    semantic = np.full((h, w), np.uint8(L.TABLE))
+    semantic[win] = steps.relabel(comp, np.where(sem_of > 0, sem_of, L.TABLE).astype(np.uint8))
     np.copyto(semantic, np.uint8(L.VOID), where=void)
-    objects = steps.relabel(comp, (sem_of > 0).astype(np.uint8)).view(bool)
-    instance = steps.relabel(comp, inst_of)
+    objects = np.zeros((h, w), bool)
+    objects[win] = steps.relabel(comp, (sem_of > 0).astype(np.uint8)).view(bool)
+    instance = np.zeros((h, w), np.uint8)
+    instance[win] = steps.relabel(comp, inst_of)
     part = np.zeros((h, w), np.uint8)
     instances = []
     owners = sorted({int(k) for k in region_owner[1:] if k >= 0}, key=lambda i: placed[i].instance)
@@ -510,7 +519,8 @@ def mask_pose(
         if ranges:
             # Step 8 on the object's bounding box only.
             if owner_map is None:
-                owner_map = steps.relabel(comp, (region_owner + 1).astype(np.int32))
+                owner_map = np.zeros((h, w), np.int32)  # region_owner[0] + 1 = 0 outside the window
+                owner_map[win] = steps.relabel(comp, (region_owner + 1).astype(np.int32))
             ys, xs = _bbox(owner_map == k + 1, 4)
             m = owner_map[ys, xs] == k + 1
             hsv_own = cv2.cvtColor(steps.own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
@@ -556,8 +566,12 @@ def _shadows(candidate: np.ndarray, alpha: np.ndarray, own_light: np.ndarray, cf
     n, comp, _ = steps.components(f_count > 0)
     if n <= 1:
         return out
-    area = np.bincount(comp.ravel(), weights=f_count.ravel(), minlength=n) / 16.0
-    n_dark = np.bincount(comp.ravel(), weights=d_count.ravel(), minlength=n) / 16.0
+    # Counted over the labelled blocks only (comp is 0 exactly where f_count is, and d_count is 0 there
+    # too): integer sums, exact in any order, so the same figures from a fraction of the window.
+    labelled = comp > 0
+    comp_l = comp[labelled]
+    area = np.bincount(comp_l, weights=f_count[labelled], minlength=n) / 16.0
+    n_dark = np.bincount(comp_l, weights=d_count[labelled], minlength=n) / 16.0
     shadow = ((area >= cfg.min_object_area) & (2 * n_dark >= area)).astype(np.uint8)
     shadow[0] = 0
     if shadow.any():
