@@ -673,13 +673,21 @@ def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 1
                             median=lambda: masked_median_u8(light, background))
 
 
+_ROW3 = np.ones((1, 3), np.uint8)
+
+
 def channel_max(image: np.ndarray) -> np.ndarray:
-    """Per-pixel maximum over the colour channels: the V plane of OpenCV's 8-bit HSV conversion, which is
-    exactly ``max(R, G, B)`` (one vectorised pass; numpy's ``max(axis=2)`` over an interleaved array is
-    some thirty times slower, splitting the planes and ``cv2.max`` three times)."""
-    if image.dtype != np.uint8:
+    """Per-pixel maximum over the colour channels (uint8 H x W from H x W x 3).
+
+    The interleaved image seen as one H x 3W plane: a 1 x 3 dilation there gives, at each pixel's middle
+    (green) byte, the maximum of its own R, G and B (the neighbours 3k and 3k + 2 are always inside the
+    row, so no border value enters), and every third byte is the answer. Exactly ``max(R, G, B)``, some
+    four times faster than the V plane of an HSV conversion (which computes hue and saturation too);
+    numpy's ``max(axis=2)`` over an interleaved array is some thirty times slower."""
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         return image.max(axis=2)
-    return cv2.extractChannel(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), 2)
+    plane = np.ascontiguousarray(image).reshape(image.shape[0], -1)
+    return np.ascontiguousarray(cv2.dilate(plane, _ROW3)[:, 1::3])
 
 
 def pair_difference(blue: np.ndarray, black: np.ndarray) -> np.ndarray:
