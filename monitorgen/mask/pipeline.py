@@ -455,27 +455,41 @@ def mask_pose(
     noise = _robust_sd(alpha_s[::3, ::3][sub_bg]) if sub_bg.any() else 0.0
     threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
     void = _void_region(alpha_s, feet > 0, cfg)
+    # Usually no void at all (the screen fills the frame): then every "& ~void" below is skipped.
+    not_void = ~void if void.any() else None
 
     # Steps 3-4: object candidates by opacity; steps 5-6: the black frame inside the non-screen pixels:
     # the object's own light above the screen's (black level, glare) confirms a faint region.
-    candidate = (alpha_s >= threshold) & ~void
+    candidate = alpha_s >= threshold
+    if not_void is not None:
+        candidate &= not_void
     black_value = steps.channel_max(black_c)
     light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma, light=black_value)
     own_light = cv2.subtract(black_value, light_level, dtype=cv2.CV_32F)
     # Step 5 (apply_mask, in one OpenCV copy): the own light where the blue frame shows no screen.
-    masked = cv2.copyTo(own_light, (~screen & ~void).view(np.uint8), np.zeros_like(own_light))
+    not_screen = ~screen
+    if not_void is not None:
+        not_screen &= not_void
+    masked = cv2.copyTo(own_light, not_screen.view(np.uint8), np.zeros_like(own_light))
     lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
-    candidate |= lit & (alpha_s >= 0.5 * threshold) & ~void
+    lit &= alpha_s >= 0.5 * threshold
+    if not_void is not None:
+        lit &= not_void
+    candidate |= lit
     if cfg.shadow_max_alpha > 0:
-        candidate &= ~_shadows(candidate, alpha_s, own_light, cfg)
+        shadow = _shadows(candidate, alpha_s, own_light, cfg)
+        if shadow.any():  # most poses have none
+            candidate &= ~shadow
     if film is not None:
         # A film found under glare (_recover_films: its rim dims the screen at the footprint's edge) covers
         # its core footprint, however faint parts of it read against a level filled in from around it.
-        candidate |= film & ~void
+        candidate |= film if not_void is None else film & not_void
     filled, _ = steps.outer_contours_filled(candidate, cfg.min_object_area)
 
     # Step 7: outlines refined to the half-opacity line; then see-through holes open again.
-    refined = _refine_edges(filled, alpha_s, cfg) & ~void
+    refined = _refine_edges(filled, alpha_s, cfg)
+    if not_void is not None:
+        refined &= not_void
     refined = _reopen_see_through_holes(refined, candidate, alpha_s, noise, cfg, film)
     # Every region lies inside the regions' bounding box: label, count and look up there only (a
     # window's raster order is the frame's, so the same labels; outside it every table gives its entry 0).
@@ -503,7 +517,8 @@ def mask_pose(
     # Regions never lie on void (refined excludes it): table where no object, void on top.
     semantic = np.full((h, w), np.uint8(L.TABLE))
     semantic[win] = steps.relabel(comp, np.where(sem_of > 0, sem_of, L.TABLE).astype(np.uint8))
-    np.copyto(semantic, np.uint8(L.VOID), where=void)
+    if not_void is not None:
+        np.copyto(semantic, np.uint8(L.VOID), where=void)
     objects = np.zeros((h, w), bool)
     objects[win] = steps.relabel(comp, (sem_of > 0).astype(np.uint8)).view(bool)
     instance = np.zeros((h, w), np.uint8)
