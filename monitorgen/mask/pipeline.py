@@ -601,7 +601,23 @@ def _robust_sd(values: np.ndarray) -> float:
     if values.size == 0:
         return 0.0
     sample = values[:: max(1, values.size // 20000)]
-    return float(1.4826 * np.median(np.abs(sample - np.median(sample))))
+    med = _median(np.partition(sample, _median_kth(sample.size)))
+    dev = np.subtract(sample, med)
+    np.abs(dev, out=dev)
+    dev.partition(_median_kth(dev.size))  # in place: dev is our own
+    return float(1.4826 * _median(dev))
+
+
+def _median_kth(n: int) -> tuple[int, ...]:
+    return (n // 2,) if n % 2 else (n // 2 - 1, n // 2)
+
+
+def _median(part: np.ndarray):
+    """``np.median`` of an array already partitioned at :func:`_median_kth` (the middle element, or the
+    mean of the middle two in the array's own dtype, as ``np.median`` takes it; without its NaN check's
+    extra partition point and copy: the values are opacities, never NaN)."""
+    n = part.size
+    return part[n // 2] if n % 2 else np.mean(part[n // 2 - 1 : n // 2 + 1])
 
 
 def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np.ndarray:
