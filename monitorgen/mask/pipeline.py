@@ -454,7 +454,7 @@ def mask_pose(
     sub_bg = background[::3, ::3]
     noise = _robust_sd(alpha_s[::3, ::3][sub_bg]) if sub_bg.any() else 0.0
     threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
-    void = _void_region(alpha_s, feet > 0, cfg)
+    void = _void_region(alpha_s, feet, cfg)
     # Usually no void at all (the screen fills the frame): then every "& ~void" below is skipped.
     not_void = ~void if void.any() else None
 
@@ -622,11 +622,14 @@ def _median(part: np.ndarray):
 
 def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np.ndarray:
     """What is not screen: the monitor's bezel and the table show the same in both frames (opacity 1)
-    and lie outside every placed object's footprint, reaching the image border."""
-    cand = (alpha >= 0.5) & ~any_foot
-    # Void reaches the image border: none there, none at all (the usual view, screen filling the frame).
-    if not (cand[0].any() or cand[-1].any() or cand[:, 0].any() or cand[:, -1].any()):
+    and lie outside every placed object's footprint (``any_foot``: non-zero inside one; bool or the
+    footprint label image), reaching the image border."""
+    # Void reaches the image border: none there, none at all (the usual view, screen filling the frame);
+    # the border tested first, on its four lines only.
+    if not any(((alpha[e] >= 0.5) & (any_foot[e] == 0)).any()
+               for e in ((0, slice(None)), (-1, slice(None)), (slice(None), 0), (slice(None), -1))):
         return np.zeros(alpha.shape, bool)
+    cand = (alpha >= 0.5) & (any_foot == 0)
     n, comp, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
     out = np.zeros(alpha.shape, bool)
     h, w = alpha.shape
