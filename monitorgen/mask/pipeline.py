@@ -735,8 +735,9 @@ def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig)
     f8 = filled.view(np.uint8)
     start = cfg.edge_ring_start
     inner = cv2.erode(f8, _disc(start))
-    ring_in = cv2.subtract(inner, cv2.erode(f8, _disc(start + band))).astype(np.float32)
-    plateau = _ring_mean(cv2.multiply(alpha, ring_in), ring_in, band)
+    ring_in = cv2.subtract(inner, cv2.erode(f8, _disc(start + band)))  # 0 / 1
+    # alpha * ring as a masked copy (the same values), the ring's weights kept 8-bit (see _ring_mean).
+    plateau = _ring_mean(cv2.copyTo(alpha, ring_in, np.zeros_like(alpha)), ring_in, band)
     outer = cv2.dilate(f8, _disc(band)).view(bool)
     core = inner if start == 2 else cv2.erode(f8, _disc(2))
     edge = outer & ~core.view(bool)
@@ -747,13 +748,16 @@ def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig)
 
 
 def _ring_mean(num: np.ndarray, den: np.ndarray, sigma: float, min_weight: float = 1e-3) -> np.ndarray:
-    """The normalised convolution ``blur(num) / blur(den)`` (Gaussian of ``sigma`` px; 0 where the
+    """The normalised convolution ``blur(num) / blur(den)`` (``den`` float, or a uint8 0 / 1 mask;
+    Gaussian of ``sigma`` px; 0 where the
     blurred weight is below ``min_weight``), computed at half resolution (2 x 2 means, a Gaussian of
     sigma / 2) and resized back bilinearly: a local mean over a window several pixels wide, which
     sampling every other pixel changes by a small fraction of its range (measured: the labels of the
     four captures of docs/mask.md move by under 0.05 % of their pixels, quality unchanged)."""
     h, w = num.shape
     if sigma < 2 or min(h, w) < 8:
+        if den.dtype == np.uint8:
+            den = den.astype(np.float32)
         n, d = cv2.GaussianBlur(num, (0, 0), sigma), cv2.GaussianBlur(den, (0, 0), sigma)
         return np.where(d > min_weight, n / np.maximum(d, 1e-6), 0.0).astype(np.float32)
     ph, pw = h % 2, w % 2  # an even size keeps the 2 x 2 means on OpenCV's fast integer-factor path
@@ -761,7 +765,14 @@ def _ring_mean(num: np.ndarray, den: np.ndarray, sigma: float, min_weight: float
     for x in (num, den):
         if ph or pw:
             x = cv2.copyMakeBorder(x, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
-        x = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        if x.dtype == np.uint8:
+            # A 0 / 1 weight mask: its 2 x 2 means are the counts / 4. At 0 / 4 the 8-bit means,
+            # (sum + 2) >> 2, are the counts exactly, and a quarter of them is what the float path gives
+            # (a quarter of the memory to read).
+            x = cv2.resize(x * np.uint8(4), (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
+            x = cv2.multiply(x, 0.25, dtype=cv2.CV_32F)
+        else:
+            x = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
         small.append(cv2.GaussianBlur(x, (0, 0), sigma / 2))
     n, d = small
     ratio = cv2.divide(n, np.maximum(d, np.float32(1e-6)))
