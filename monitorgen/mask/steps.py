@@ -534,6 +534,17 @@ def masked_median_u8(values: np.ndarray, mask: np.ndarray) -> float:
     return (float(lo) + float(hi)) / 2.0
 
 
+def median_unchecked(values: np.ndarray):
+    """``np.median`` of a 1-D array without NaNs: the same value and dtype (the middle element, or the
+    mean of the middle two in the array's own dtype), from one partition of a copy, without the extra
+    partition point and pass of ``np.median``'s NaN check."""
+    n = values.size
+    if n % 2:
+        return np.partition(values, n // 2)[n // 2]
+    part = np.partition(values, (n // 2 - 1, n // 2))
+    return np.mean(part[n // 2 - 1 : n // 2 + 1])
+
+
 def _masked_median_levels(values: np.ndarray, mask: np.ndarray) -> float:
     """``np.median(values[mask])`` of integer-valued float ``values`` in [-255, 255] (a pair difference),
     from their histogram: no gather, no sort."""
@@ -624,7 +635,8 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     d_k = area_mean(d, k)
     # d * m block-averaged: m is constant on each k x k block, so it is the block mean times m.
     d_s = area_mean(d_k, downsample // k)
-    dm_s = area_mean(cv2.multiply(d_k, m), downsample // k)
+    # (d * m as a masked copy: the same values, but for the sign of some zeros, which the sums drop)
+    dm_s = area_mean(cv2.copyTo(d_k, background.view(np.uint8), np.zeros_like(d_k)), downsample // k)
     m_s = area_mean(m, downsample // k)
     s = max(1.0, sigma / downsample)
     fallback = []  # computed once, and only if some cell has no background within reach
@@ -636,7 +648,7 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         if den.min() <= 1e-4:
             if not fallback:  # the median pair difference of the background, from every 4th pixel
                 grid = background[:: 4 // k, :: 4 // k] if 4 % k == 0 else full(background)[::4, ::4]
-                fallback.append(float(np.median(d[::4, ::4][grid])) if grid.any()
+                fallback.append(float(median_unchecked(d[::4, ::4][grid])) if grid.any()
                                 else _masked_median_levels(d, full(background)))
             level[den <= 1e-4] = fallback[0]
         return np.maximum(level, np.float32(1.0), out=level)
