@@ -558,15 +558,17 @@ def _masked_median_levels(values: np.ndarray, mask: np.ndarray) -> float:
 
 
 def _normalised_blur(values: np.ndarray, weights: np.ndarray, sigma: float, downsample: int,
-                     median=None) -> np.ndarray:
+                     median=None, weighted: np.ndarray | None = None) -> np.ndarray:
     """``blur(v * w) / blur(w)`` at 1/``downsample`` resolution, resized back (NaN-free: unweighted areas
-    take the weighted median; ``median``: a function giving it faster, called only when needed)."""
+    take the weighted median; ``median``: a function giving it faster, called only when needed;
+    ``weighted``: ``v * w``, when the caller has it)."""
     h, w = values.shape
     small = (max(1, w // downsample), max(1, h // downsample))
+    vw = cv2.multiply(values, weights) if weighted is None else weighted
     if small == (w // downsample, h // downsample) and w % downsample == 0 and h % downsample == 0:
-        vs, ws = area_mean(cv2.multiply(values, weights), downsample), area_mean(weights, downsample)
+        vs, ws = area_mean(vw, downsample), area_mean(weights, downsample)
     else:
-        vs = cv2.resize(cv2.multiply(values, weights), small, interpolation=cv2.INTER_AREA)
+        vs = cv2.resize(vw, small, interpolation=cv2.INTER_AREA)
         ws = cv2.resize(weights, small, interpolation=cv2.INTER_AREA)
     s = max(1.0, sigma / downsample)
     num = cv2.GaussianBlur(vs, (0, 0), s, borderType=cv2.BORDER_REFLECT)
@@ -681,7 +683,10 @@ def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 1
     under the objects from the ``background`` pixels around them (normalised convolution). ``light``:
     ``channel_max(black)``, when the caller has it."""
     light = channel_max(black) if light is None else light
-    return _normalised_blur(light.astype(np.float32), background.astype(np.float32), sigma, downsample,
+    # light * background (0 / 1) as the 8-bit light copied under the mask, then made float: the same
+    # values as the float product, one full-frame float pass fewer.
+    weighted = cv2.copyTo(light, background.view(np.uint8), np.zeros_like(light)).astype(np.float32)
+    return _normalised_blur(light, background.astype(np.float32), sigma, downsample, weighted=weighted,
                             median=lambda: masked_median_u8(light, background))
 
 
