@@ -198,6 +198,7 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     blue_q = cv2.resize(blue_c, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else blue_c
     # Of the black frame only the blue channel is needed here (the pair difference).
     black_b = cv2.extractChannel(black_c, 2)
+    d_c = None  # the closed frames' pair difference, full resolution (made once, if needed)
     black_q = cv2.resize(black_b, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else black_b
     q = steps.quantise_colours(blue_q, config.clusters, rng, config.quantiser, config.kmeans_iterations,
                                config.kmeans_epsilon, config.histogram_bits)
@@ -235,19 +236,22 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         else:
             seed = cv2.erode(screen.view(np.uint8), _disc(1)).view(bool)
             seed = steps.drop_small(seed, config.min_seed_area)
+        d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                                iterations=config.opacity_iterations,
-                                               reject=config.opacity_reject, return_background=True)
+                                               reject=config.opacity_reject, return_background=True,
+                                               difference=d_c)
         alpha = steps.opacity(blue, black, level)
         if films:
-            film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config)
+            film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
+                                  d_c)
     else:
         background, level = screen, 255.0
         alpha = steps.opacity(blue, black, level)
     return blue_c, black_c, screen, alpha, background, film
 
 
-def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config):
+def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config, d_c=None):
     """Undo the level's growth over a nearly clear film under glare (``alpha`` and ``background`` in place).
 
     Glare washes the screen out of its HSV range and the level fit grows into it ring by ring (cells of
@@ -274,7 +278,7 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         outside = cv2.distanceTransform(1 - hull_w, cv2.DIST_L2, 3)
         band_in = (inside >= 3) & (inside <= 8) & (alpha[ys, xs] < config.alpha_threshold)
         band_out = ((outside >= 2) & (outside <= 6) & background[ys, xs]).astype(np.float32)
-        d = steps.pair_difference(blue_c[ys, xs], black_c[ys, xs])
+        d = steps.pair_difference(blue_c[ys, xs], black_c[ys, xs]) if d_c is None else d_c[ys, xs]
         num = cv2.GaussianBlur(d * band_out, (0, 0), 4.0)
         den = cv2.GaussianBlur(band_out, (0, 0), 4.0)
         ok = band_in & (den > 0.02)
@@ -292,7 +296,7 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         keep_out[film.ys, film.xs] |= film.core
     level2, background2 = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                              iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                             return_background=True, keep_out=keep_out)
+                                             return_background=True, keep_out=keep_out, difference=d_c)
     for film in films_found:
         ys, xs, m = film.ys, film.xs, film.near
         alpha2 = steps.opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])

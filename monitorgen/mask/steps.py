@@ -601,7 +601,8 @@ def area_mean(image: np.ndarray, factor: int) -> np.ndarray:
 
 def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
                  downsample: int = 4, iterations: int = 0, reject: float = 0.05,
-                 return_background: bool = False, keep_out: np.ndarray | None = None):
+                 return_background: bool = False, keep_out: np.ndarray | None = None,
+                 difference: np.ndarray | None = None):
     """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
 
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
@@ -617,9 +618,10 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     (full resolution). ``keep_out`` (full resolution) marks where the growth may not go: the placed
     objects' projected footprints. A nearly clear film under a glare spot is no step: its opacity at its
     rim is below ``reject``, the refitted level sinks to the film's, and ring by ring the growth would
-    take the whole film for screen; the level there is filled in from around it instead.
+    take the whole film for screen; the level there is filled in from around it instead. ``difference``:
+    ``pair_difference(blue, black)``, when the caller has it (not modified).
     """
-    d = pair_difference(blue, black)
+    d = pair_difference(blue, black) if difference is None else difference
     h, w = d.shape
     k = max(1, h // background.shape[0])
     if k > 1 and (background.shape[0] * k != h or background.shape[1] * k != w or downsample % k):
