@@ -523,8 +523,12 @@ def mask_pose(
     semantic[win] = steps.relabel(comp, np.where(sem_of > 0, sem_of, L.TABLE).astype(np.uint8))
     if not_void is not None:
         np.copyto(semantic, np.uint8(L.VOID), where=void)
-    objects = np.zeros((h, w), bool)
-    objects[win] = steps.relabel(comp, (sem_of > 0).astype(np.uint8)).view(bool)
+    # The objects (0 / 1) on the window grown by one pixel: the matte's 3 x 3 dilation reaches no further.
+    ys1 = slice(max(0, win[0].start - 1), min(h, win[0].stop + 1))
+    xs1 = slice(max(0, win[1].start - 1), min(w, win[1].stop + 1))
+    objects1 = np.zeros((ys1.stop - ys1.start, xs1.stop - xs1.start), np.uint8)
+    objects1[win[0].start - ys1.start : win[0].stop - ys1.start, win[1].start - xs1.start : win[1].stop - xs1.start] = \
+        steps.relabel(comp, (sem_of > 0).astype(np.uint8))
     instance = np.zeros((h, w), np.uint8)
     instance[win] = steps.relabel(comp, inst_of)
     part = np.zeros((h, w), np.uint8)
@@ -551,8 +555,9 @@ def mask_pose(
             part[ys, xs][m] = sub[m]
         instances.append(Instance(obj.instance, obj.class_id, int(sizes[regions].sum()), k))
 
-    near = cv2.dilate(objects.view(np.uint8), _disc(1))
-    matte = cv2.copyTo(alpha, near, np.zeros_like(alpha))
+    near = cv2.dilate(objects1, _disc(1))
+    matte = np.zeros_like(alpha)
+    matte[ys1, xs1] = cv2.copyTo(alpha[ys1, xs1], near, np.zeros(near.shape, alpha.dtype))
     return PoseMasks(L.LabelMap(semantic, instance, part), matte, instances, dropped)
 
 
