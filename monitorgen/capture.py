@@ -32,7 +32,7 @@ import numpy as np
 from . import labels as L
 from .config import CaptureConfig
 from .errors import MonitorgenError
-from .io import encode_image, read_json, write_json
+from .io import encode_image, read_json, replace_dir, write_json
 from .labels import LabelMap
 
 MANIFEST_FORMAT = "monitorgen-capture"
@@ -286,9 +286,7 @@ def write_pose(out: Path, result: PoseResult) -> None:
     np.save(buf, result.depth, allow_pickle=False)
     (tmp / "depth.npy").write_bytes(buf.getvalue())
     write_json(tmp / "record.json", result.record)
-    if final.exists():
-        shutil.rmtree(final)
-    tmp.rename(final)
+    replace_dir(tmp, final)
 
 
 def manifest_header(cfg: CaptureConfig) -> dict[str, Any]:
