@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from .errors import MonitorgenError
+from .geometry import back_project
 
 NO_RETURN = 0.0
 """The depth written where the sensor returns nothing (RealSense convention)."""
@@ -154,14 +155,11 @@ def sensor_model(name: str) -> DepthSensorConfig | None:
 # --- geometry --------------------------------------------------------------------------------------------------
 
 
-def back_project(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """H x W x 3 camera-frame points (OpenCV axes) of a depth image: ``z K^-1 (u, v, 1)``."""
+def depth_points(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """H x W x 3 camera-frame points (OpenCV axes) of a depth image (:func:`monitorgen.geometry.back_project`)."""
     h, w = depth.shape
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    x = (u - K[0, 2]) / K[0, 0]
-    y = (v - K[1, 2]) / K[1, 1]
-    z = depth.astype(np.float64)
-    return np.stack([x * z, y * z, z], axis=-1)
+    return back_project(u, v, depth.astype(np.float64), K)
 
 
 def incidence_cos(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -169,7 +167,7 @@ def incidence_cos(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
 
     n = dP/du x dP/dv; the ray is P / |P|. Where the depth is 0 the result is 0 (no surface).
     """
-    p = back_project(depth, K)
+    p = depth_points(depth, K)
     du = np.gradient(p, axis=1)
     dv = np.gradient(p, axis=0)
     # the cross product by components (np.cross on H x W x 3 arrays is several times slower)

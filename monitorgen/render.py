@@ -16,6 +16,7 @@ from typing import Iterator
 import mujoco
 import numpy as np
 
+from . import geometry
 from .errors import MonitorgenError
 from .gl import GL_LIBRARIES, gl_error_message  # noqa: F401  (re-exported: the GL error lives in .gl)
 from .scene.builder import CELL_GROUP, FILM_GROUP, OBJECT_GROUP, ARM_GROUP, BuiltScene
@@ -189,14 +190,9 @@ class SceneRenderer(RenderPasses):
 
 
 def intrinsics(model: mujoco.MjModel, camera_id: int, height: int, width: int) -> np.ndarray:
-    """The pinhole matrix K of a MuJoCo camera (square pixels, vertical field of view ``cam_fovy``).
-
-    fy = (H / 2) / tan(fovy / 2), fx = fy; the principal point is the image centre in OpenCV's
-    pixel-centre convention, ((W - 1) / 2, (H - 1) / 2).
-    """
-    fovy = np.deg2rad(model.cam_fovy[camera_id])
-    f = (height / 2) / np.tan(fovy / 2)
-    return np.array([[f, 0.0, (width - 1) / 2], [0.0, f, (height - 1) / 2], [0.0, 0.0, 1.0]])
+    """The pinhole matrix K of a MuJoCo camera: :func:`monitorgen.geometry.intrinsics` of its vertical field
+    of view ``cam_fovy`` (square pixels, principal point at the image centre)."""
+    return geometry.intrinsics(float(model.cam_fovy[camera_id]), height, width)
 
 
 def geom_alpha(model: mujoco.MjModel) -> np.ndarray:

@@ -11,9 +11,10 @@ from click.testing import CliRunner
 
 from monitorgen import labels as L
 from monitorgen.cli import main
+from monitorgen.geometry import project
 from monitorgen.label_depth import steps as S
 from monitorgen.label_depth.pipeline import LabelDepthConfig, label_pose
-from monitorgen.label_depth.pointcloud import from_depth, project
+from monitorgen.label_depth.pointcloud import from_depth
 
 
 def _table_with_boxes(rng, boxes, n_table=20000, noise=0.0005):

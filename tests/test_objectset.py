@@ -13,7 +13,7 @@ from monitorgen.config import SceneConfig
 from monitorgen.errors import MonitorgenError
 from monitorgen.io import read_json
 from monitorgen.labels import LabelMap
-from monitorgen.scene.description import quat_matrix
+from monitorgen.geometry import quat_matrix
 from monitorgen.scene.objectset import OBJECTS_DIR, face_quat, load_object_set, resolve_objects, short_name
 from monitorgen.taxonomy import load_taxonomy
 

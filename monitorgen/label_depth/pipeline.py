@@ -35,9 +35,10 @@ from .. import labels as L
 from ..errors import MonitorgenError
 from ..formats import dataset as D
 from ..formats.manifest import manifest_taxonomy, read_manifest, too_many_instances
+from ..geometry import project
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps as S
-from .pointcloud import from_depth, project
+from .pointcloud import from_depth
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
-"""The point cloud of one depth image: back-projection into the world, projection back into pixels.
+"""The point cloud of one depth image: every valid pixel back-projected into the world.
 
-Owns the conversion between a depth image (metres along the optical axis, 0 = no return), the pinhole ``K``
-and the camera pose ``world_T_camera`` (OpenCV axes: x right, y down, z forward), and a coloured point cloud
-that remembers each point's source pixel. Pure numpy; must not know about labels.
+Owns the coloured point cloud of a depth image (metres along the optical axis, 0 = no return) that remembers
+each point's source pixel; the pinhole maths (``K``, the pose ``world_T_camera``, OpenCV axes, projection
+back into pixels) is :mod:`monitorgen.geometry`'s. Pure numpy; must not know about labels.
 """
 
 from __future__ import annotations
@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..geometry import back_project, transform
 
 
 @dataclass(frozen=True)
@@ -33,18 +35,6 @@ def from_depth(depth: np.ndarray, K: np.ndarray, world_T_camera: np.ndarray, rgb
     z = depth[v, u].astype(np.float64)
     ok = np.isfinite(z) & (z > 0)
     u, v, z = u[ok], v[ok], z[ok]
-    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
-    world = cam @ world_T_camera[:3, :3].T + world_T_camera[:3, 3]
+    world = transform(back_project(u, v, z, K), world_T_camera)
     colours = rgb[v, u] if rgb is not None else np.zeros((len(u), 3), np.uint8)
     return PointCloud(world, np.stack([u, v], axis=1).astype(np.int32), colours)
-
-
-def project(points: np.ndarray, K: np.ndarray, world_T_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel coordinates (N x 2 float, u v) of world points through the camera's projection matrix
-    ``K [R^T | -R^T t]``, and which lie in front of it."""
-    R, t = world_T_camera[:3, :3], world_T_camera[:3, 3]
-    cam = (points - t) @ R
-    z = cam[:, 2]
-    safe = np.where(np.abs(z) > 1e-9, z, 1e-9)
-    uv = (cam @ K.T)[:, :2] / safe[:, None]
-    return uv, z > 1e-6

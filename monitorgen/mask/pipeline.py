@@ -39,6 +39,7 @@ import numpy as np
 
 from .. import labels as L
 from ..formats.dataset import background_class
+from ..geometry import pinhole, transform, unit_quat_matrix
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps
 from .config import MaskConfig
@@ -65,11 +66,7 @@ class Camera:
 
     def project(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (N x 2) of world points (N x 3), and which lie in front of the camera."""
-        camera_T_world = self.camera_T_world
-        p = points_world @ camera_T_world[:3, :3].T + camera_T_world[:3, 3]
-        z = p[:, 2]
-        uv = (p @ self.K.T)[:, :2] / np.where(np.abs(z) > 1e-9, z, 1e-9)[:, None]
-        return uv, z > 1e-6
+        return pinhole(transform(points_world, self.camera_T_world), self.K)
 
 
 @dataclass(frozen=True)
@@ -91,13 +88,12 @@ class PlacedObject:
         """The 8 world corners of its bounding box: x, y symmetric about the origin, z from 0 to 2 hz."""
         hx, hy, hz = self.half_extent
         local = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, 2 * hz)])
-        w, x, y, z = self.quat_wxyz / np.linalg.norm(self.quat_wxyz)
-        rot = np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ])
-        return local @ rot.T + self.position
+        return local @ self.rotation.T + self.position
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """The 3 x 3 world rotation of the object frame (its quaternion normalised)."""
+        return unit_quat_matrix(self.quat_wxyz)
 
 
 def footprint(obj: PlacedObject, camera: Camera, margin: int, out: np.ndarray | None = None,
@@ -882,16 +878,9 @@ def _planes(blue, black, alpha, light_level, crop, parts) -> dict[str, np.ndarra
     return out
 
 
-def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
-    w, x, y, z = quat_wxyz / np.linalg.norm(quat_wxyz)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def anchor_disc(obj: PlacedObject, camera: Camera, point_m, radius_px: float, crop) -> np.ndarray:
     """Bool mask (of the ``crop`` window) of a disc around an object-frame point, projected."""
-    uv, front = camera.project((_rotation(obj.quat_wxyz) @ np.asarray(point_m, float) + obj.position)[None])
+    uv, front = camera.project((obj.rotation @ np.asarray(point_m, float) + obj.position)[None])
     ys, xs = crop
     out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
     if front[0]:
@@ -914,7 +903,7 @@ def end_zone(obj: PlacedObject, camera: Camera, end: str, fraction: float, crop)
                 p = [0.0, 0.0, z]
                 p[axis], p[1 - axis] = a, b
                 corners.append(p)
-    uv, front = camera.project(np.asarray(corners) @ _rotation(obj.quat_wxyz).T + obj.position)
+    uv, front = camera.project(np.asarray(corners) @ obj.rotation.T + obj.position)
     ys, xs = crop
     out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
     if front.sum() >= 3:

@@ -5,9 +5,9 @@ about MuJoCo or rendering (Kubric's split: description apart from renderer). Len
 frames with x along the object's length, z up, the object's underside at z = 0 (as modelled). The objects
 themselves come from object-set files (:mod:`.objectset`, docs/objects.md), never from Python.
 
-Rotations: a quaternion ``q = (w, x, y, z)`` is the matrix :func:`quat_matrix`; an object resting in pose
-``q_rest`` and turned by ``yaw`` about the vertical has the world orientation ``q_yaw * q_rest``, where
-``q_yaw = (cos(yaw / 2), 0, 0, sin(yaw / 2))``.
+Rotations (the maths in :mod:`monitorgen.geometry`): a quaternion ``q = (w, x, y, z)`` is the matrix
+:func:`~monitorgen.geometry.quat_matrix`; an object resting in pose ``q_rest`` and turned by ``yaw`` about the
+vertical has the world orientation ``q_yaw * q_rest``, where ``q_yaw = (cos(yaw / 2), 0, 0, sin(yaw / 2))``.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import quat_matrix, quat_multiply
 from ..labels import NO_PART
 from ..taxonomy import Taxonomy
 
@@ -29,26 +30,6 @@ and ``mesh``: a triangle mesh (:class:`MeshShape`, from an OBJ or STL file)."""
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 REST_RULES = ("modelled", "faces", "drop")
-
-
-def quat_matrix(q) -> np.ndarray:
-    """The rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def quat_multiply(a, b) -> tuple[float, float, float, float]:
-    """Hamilton product ``a * b`` (rotate by ``b``, then by ``a``)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
 class MeshShape:

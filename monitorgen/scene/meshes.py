@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MonitorgenError
-from .description import MeshShape, quat_matrix
+from ..geometry import quat_matrix
+from .description import MeshShape
 
 SUFFIXES = (".obj", ".stl")
 
