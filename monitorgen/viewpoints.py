@@ -21,6 +21,7 @@ import numpy as np
 
 from .config import ViewpointConfig
 from .errors import MonitorgenError
+from .geometry import focal_length
 from .scene.builder import ARM_GROUP, CAMERA_SITE, BuiltScene
 
 from .scene.arms import OWN_ARM
@@ -62,7 +63,7 @@ def pixel_rays(rotation: np.ndarray, fovy_deg: float, height: int, width: int, s
     """Unit world directions through a grid of pixel centres (every ``stride``-th, plus the whole border)."""
     rows = np.unique(np.r_[np.arange(0, height, stride), height - 1])
     cols = np.unique(np.r_[np.arange(0, width, stride), width - 1])
-    f = (height / 2) / np.tan(np.deg2rad(fovy_deg) / 2)
+    f = focal_length(fovy_deg, height)
     v, u = np.meshgrid(rows, cols, indexing="ij")
     border = (v == 0) | (v == height - 1) | (u == 0) | (u == width - 1)
     grid = np.stack([u.ravel(), v.ravel()], axis=1)
@@ -85,7 +86,7 @@ def frame_on_screen(position: np.ndarray, rotation: np.ndarray, fovy_deg: float,
     The frame's footprint on the plane is the convex quadrilateral of the corners, so corners inside means
     the whole frame is inside.
     """
-    f = (height / 2) / np.tan(np.deg2rad(fovy_deg) / 2)
+    f = focal_length(fovy_deg, height)
     hw, hh = width / 2, height / 2
     corners = np.array([[-hw, hh, -f], [hw, hh, -f], [hw, -hh, -f], [-hw, -hh, -f]]) @ rotation.T
     if np.any(corners[:, 2] >= -1e-9):
