@@ -177,21 +177,36 @@ def label_depth(capture_dir, out, k, depth, strict, val_fraction, seed, no_quali
 @click.option("--labels", "label_source", type=click.Choice(["auto", "simulator"]), default="auto", show_default=True,
               help="auto: the 8-step pipeline's labels; simulator: the capture's exact ground truth (same poses and "
                    "split), to measure what the automatic labels cost (docs/training.md).")
+@click.option("--classes", "classes", default=None, metavar="NAMES",
+              help="Comma-separated classes present in every pose whose record names none (no object records, no "
+                   "'classes' list), e.g. a rig's capture of one class; those poses are labelled from their outlines.")
 def mask(capture_dir, out, strict, quantiser, clusters, val_fraction, seed, no_quality, workers, parts_file,
-         label_source):
-    """Label a capture's poses with the 8-step monitor pipeline into a training set."""
+         label_source, classes):
+    """Label a capture's poses with the 8-step monitor pipeline into a training set.
+
+    A pose whose objects carry their poses is labelled with them; one whose object records name only their
+    class (or that lists only its 'classes', or, with --classes, names none) from the objects' outlines."""
     from .dataset import DatasetConfig, build_dataset
     from .mask.config import MaskConfig
     from .mask.spec import default_spec, load_spec
+    from .quality import has_ground_truth, labelled_from_outlines
 
     parts = default_spec() if parts_file is None else load_spec(parts_file)  # checked before anything is written
     try:
         mask_config = MaskConfig(quantiser=quantiser, clusters=clusters, parts=parts)
     except ValueError as e:
         raise MonitorgenError(str(e)) from None
+    names = tuple(c.strip() for c in classes.split(",") if c.strip()) if classes is not None else ()
+    if classes is not None and not names:
+        raise MonitorgenError("--classes names no class")
     report = build_dataset(DatasetConfig(capture_dir, out, strict, val_fraction, seed, mask_config, workers=workers,
-                                         labels=label_source))
-    _echo_label_report(out, report, no_quality)
+                                         labels=label_source, classes=names))
+    outlines = len(labelled_from_outlines(out))
+    suffix = f"; {outlines} of the poses labelled from their outlines (no placed poses)" if outlines else ""
+    truth = has_ground_truth(capture_dir)
+    _echo_label_report(out, report, no_quality or not truth, suffix)
+    if not (no_quality or truth):
+        click.echo("quality: not measured (the capture has no simulator ground truth)")
 
 
 @main.command()
@@ -200,15 +215,16 @@ def mask(capture_dir, out, strict, quantiser, clusters, val_fraction, seed, no_q
               help="The capture folder, when it moved since `mask` ran.")
 @click.option("--tolerance", type=int, default=2, show_default=True, help="Boundary F-score tolerance (px).")
 @click.option("--without-poses", is_flag=True,
-              help="Also label the capture from the classes present alone (no placed poses) and score that.")
+              help="Also label the capture from the classes present alone (no placed poses) and score that, side by "
+                   "side with the dataset's labels.")
 def quality(dataset_dir, capture, tolerance, without_poses):
     """Compare a dataset's auto-labels with the capture's ground truth; writes DATASET/quality.json."""
-    from .quality import format_table, format_without_poses, run_quality
+    from .quality import format_side_by_side, format_table, run_quality
 
     rep = run_quality(dataset_dir, capture, tolerance, without_poses)
     click.echo(format_table(rep))
     if rep.without_poses is not None:
-        click.echo(format_without_poses(rep.without_poses))
+        click.echo(format_side_by_side(rep))
 
 
 @main.command()

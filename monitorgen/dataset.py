@@ -7,6 +7,13 @@ runs :mod:`monitorgen.mask` per pose (in ``--workers`` processes), resumes, and 
 ``panoptic_parts.json``, the Panoptic Parts toolkit's specs, ``dataset.json`` with the taxonomy, one record per
 finished pose in ``poses/``).
 
+A pose is labelled by one of two paths, chosen per pose from its record
+(:func:`monitorgen.formats.manifest.pose_free_classes`): with its placed objects' poses
+(:func:`monitorgen.mask.pipeline.mask_pose`), or, where its object records name only their class (or it lists
+only the classes present, or the run gives them: ``--classes``), from the objects' own outlines
+(:func:`monitorgen.mask.poseless.mask_pose_without_poses`). The record of a pose labelled from its outlines
+says so (``labelled_by: "outlines"`` and the ``classes`` it was given); a placed pose's record is as before.
+
 Class and part ids come from the capture's taxonomy (the manifest's ``taxonomy``; the default one for an older
 manifest), never from constants. Every file is written under a temporary name and renamed; a pose counts as
 done only when its record is written, after all its files, so a kill loses at most the pose in flight and a
@@ -28,10 +35,11 @@ from .formats import dataset as D
 from .formats.dataset import FORMAT, VERSION, PoseSkipped, read_dataset, split_poses  # noqa: F401  (re-exported)
 from .formats.dataset import read_frame, read_frames, write_pose_images
 from .formats.manifest import pose_index as capture_index, pose_problem, read_manifest  # noqa: F401
-from .formats.manifest import manifest_taxonomy, too_many_instances
+from .formats.manifest import class_names_problem, manifest_taxonomy, pose_free_classes, too_many_instances
 from .io import atomic_write_bytes, encode_image, read_json, write_json
 from .mask.config import MaskConfig
-from .mask.pipeline import Camera, PlacedObject, mask_pose
+from .mask.pipeline import Camera, PlacedObject, PoseMasks, mask_pose
+from .mask.poseless import mask_pose_without_poses
 from .mask.spec import check_spec
 from .taxonomy import Taxonomy
 
@@ -51,6 +59,9 @@ class DatasetConfig:
     labels: str = "auto"
     """``"auto"``: the mask pipeline's labels; ``"simulator"``: the capture's exact ground truth as labels (the
     same poses, split and files otherwise), to measure what the automatic labels cost a trained network."""
+    classes: tuple[str, ...] = ()
+    """``--classes``: the classes present in every pose whose record names none (no object records and no
+    ``classes`` list), e.g. a rig's capture of one class; such poses are labelled from their outlines."""
 
     def __post_init__(self) -> None:
         if self.labels not in ("auto", "simulator"):
@@ -73,7 +84,7 @@ def process_pose(capture: Path, out: Path, pose: dict, index: int, image_size, c
     """Label one pose and write its files; returns its record (written last by the caller).
     ``before_write``: called once the pose is labelled, before its first file is written; ``taxonomy``: the
     capture's (class ids of its objects, part ids; default: the project's own)."""
-    problem = pose_problem(pose, index, taxonomy)
+    problem = pose_problem(pose, index, taxonomy, config.classes)
     if problem:
         raise PoseSkipped(f"{capture / 'manifest.json'}: {problem}")
     pid = pose["id"]
@@ -83,12 +94,11 @@ def process_pose(capture: Path, out: Path, pose: dict, index: int, image_size, c
     if (camera.height, camera.width) != blue.shape[:2]:
         raise PoseSkipped(f"{capture / 'manifest.json'}: pose {pid} camera is {camera.width}x{camera.height}, "
                           f"its frames {blue.shape[1]}x{blue.shape[0]}")
-    placed = [PlacedObject.from_manifest(o) for o in pose["objects"]]
-    textured = list(pose["textured"])
-    result = mask_pose(blue, black, placed, camera, config.mask, D.label_rng(config.seed, index), taxonomy=taxonomy)
+    result, placed, path = _label(capture, pose, index, blue, black, camera, config, taxonomy)
     if not result.instances:
         raise PoseSkipped(f"{capture / pose['blue']}: no object found in pose {pid}")
     labels = result.labels if config.labels == "auto" else _simulator_labels(capture, pose, blue.shape[:2])
+    textured = list(pose["textured"])
     frames = read_frames(capture, textured, blue.shape[:2])
     if before_write is not None:
         before_write()
@@ -97,9 +107,26 @@ def process_pose(capture: Path, out: Path, pose: dict, index: int, image_size, c
     images, segments = write_pose_images(out, pose, frames, labels, blue.shape[:2], matte=f"mattes/{pid}.png")
     return {
         "pose": pid, "index": index, "images": images, "segments_info": segments,
-        "instances": [vars(x) for x in result.instances], "placed": len(placed),
-        "dropped_regions": result.dropped_regions,
+        "instances": [vars(x) for x in result.instances], "placed": placed,
+        "dropped_regions": result.dropped_regions, **path,
     }
+
+
+def _label(capture: Path, pose: dict, index: int, blue: np.ndarray, black: np.ndarray, camera: Camera,
+           config: DatasetConfig, taxonomy: Taxonomy | None) -> tuple[PoseMasks, int, dict]:
+    """The pose's labels by its path: (the masks, objects placed, what its record adds). Placed objects: the
+    pipeline on their boxes, nothing added; objects that name only their class (or none, with the classes
+    present given): the boxes from the outlines, ``labelled_by`` and ``classes`` added."""
+    rng = D.label_rng(config.seed, index)
+    classes = pose_free_classes(pose, taxonomy, config.classes)
+    if classes is None:
+        placed = [PlacedObject.from_manifest(o) for o in pose.get("objects", [])]
+        return mask_pose(blue, black, placed, camera, config.mask, rng, taxonomy=taxonomy), len(placed), {}
+    try:
+        result = mask_pose_without_poses(blue, black, camera, classes, config.mask, rng, taxonomy)
+    except ValueError as e:  # several classes the config has no cues to tell apart
+        raise PoseSkipped(f"{capture / 'manifest.json'}: pose {pose['id']}: {e}") from None
+    return result, 0, {"labelled_by": "outlines", "classes": classes}
 
 
 def _simulator_labels(capture: Path, pose: dict, shape: tuple[int, int]) -> L.LabelMap:
@@ -120,7 +147,8 @@ def _fingerprint(manifest: dict, config: DatasetConfig) -> dict:
     """What determines a dataset's bytes: the capture's seed and arguments, the mask config, the seed."""
     return {"capture_seed": manifest.get("seed"), "capture_arguments": manifest.get("arguments"),
             "mask": config.mask.as_dict(), "seed": config.seed,
-            **({"labels": config.labels} if config.labels != "auto" else {})}
+            **({"labels": config.labels} if config.labels != "auto" else {}),
+            **({"classes": list(config.classes)} if config.classes else {})}
 
 
 def _prepare_out(out: Path, stamp: Path, fingerprint: dict) -> None:
@@ -151,7 +179,7 @@ def _start_workers(capture: Path, out: Path, manifest: dict, config: DatasetConf
     pool = ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
     ahead, seen = {}, set()
     for index, pose in enumerate(manifest["poses"]):
-        if pose_problem(pose, index, taxonomy) is not None:
+        if pose_problem(pose, index, taxonomy, config.classes) is not None:
             continue
         pid = pose["id"]
         if pid in seen:
@@ -182,6 +210,11 @@ def build_dataset(config: DatasetConfig, progress: bool = True) -> MaskReport:
     taxonomy = manifest_taxonomy(manifest, str(capture / "manifest.json"))
     # The part spec names classes and parts of the capture's object set; a mistake is one line, nothing written.
     config = replace(config, mask=replace(config.mask, parts=check_spec(config.mask.parts, taxonomy)))
+    if config.classes:
+        why = class_names_problem(list(config.classes), taxonomy)
+        if why:
+            raise MonitorgenError(f"--classes {why} (the capture's object set)")
+        config = replace(config, classes=tuple(sorted(set(config.classes))))
     crowded = next((why for why in map(too_many_instances, manifest["poses"]) if why), None)
     if crowded:
         raise MonitorgenError(f"{capture / 'manifest.json'}: {crowded}")
@@ -206,7 +239,7 @@ def build_dataset(config: DatasetConfig, progress: bool = True) -> MaskReport:
     pool, ahead = _start_workers(capture, out, manifest, config, stamp, fingerprint, taxonomy)
     seen: set[str] = set()
     for index, pose in _stopping_workers(enumerate(bar), pool):
-        problem = pose_problem(pose, index, taxonomy)
+        problem = pose_problem(pose, index, taxonomy, config.classes)
         pid = pose["id"] if problem is None else (pose.get("id") if isinstance(pose, dict) else None)
         pid = pid if isinstance(pid, str) and pid else f"#{index}"
         if problem is None and pid in seen:

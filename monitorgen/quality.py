@@ -6,6 +6,10 @@ all poses, so big and small poses weigh by their pixels), instances found vs pla
 F-score at 2 px. Writes ``DATASET/quality.json`` and prints a table. The only module that reads ground
 truth next to auto-labels; it must never feed anything back into the labels.
 
+A dataset's poses are labelled with their placed poses or from their outlines (``monitorgen mask``, per
+pose); the report counts each (``labelled_by``). ``--without-poses`` labels the same poses again from the
+classes present alone and sets that beside the dataset's own labels (:func:`format_side_by_side`).
+
 Definitions (per pose, then summed):
 
 * IoU(c) = |pred = c and gt = c| / |pred = c or gt = c|, for every class c and every part p;
@@ -27,9 +31,9 @@ import numpy as np
 
 from . import labels as L
 from .formats.dataset import dataset_taxonomy, read_dataset
-from .formats.manifest import read_manifest
+from .formats.manifest import pose_classes, pose_index, read_manifest
 from .errors import MonitorgenError
-from .io import write_json
+from .io import read_json, write_json
 
 GOALS = {"object_iou": 0.98, "seal_iou": 0.95}
 
@@ -121,10 +125,44 @@ class QualityReport:
     worst_poses: list[dict] = field(default_factory=list)
     goals: dict[str, bool] = field(default_factory=dict)
     without_poses: dict | None = None
+    labelled_by: dict[str, int] = field(default_factory=dict)
+    """Poses of the dataset labelled with their placed poses (``poses``) and from their outlines (``outlines``)."""
 
     def as_dict(self) -> dict:
-        return {"poses": self.poses, "classes": self.classes, "parts": self.parts, "instances": self.instances,
-                "goals": self.goals, "worst_poses": self.worst_poses}
+        doc = {"poses": self.poses, "classes": self.classes, "parts": self.parts, "instances": self.instances,
+               "goals": self.goals, "worst_poses": self.worst_poses}
+        if self.labelled_by.get("outlines"):  # a dataset of placed poses only: the report as it always was
+            doc["labelled_by"] = self.labelled_by
+        return doc
+
+
+def labelled_from_outlines(dataset: Path) -> dict[str, list[str]]:
+    """A dataset's poses labelled from their outlines (no placed poses): pose id -> the classes it was given,
+    from the pose records' ``labelled_by`` (:func:`monitorgen.dataset.process_pose`; a placed pose's record,
+    and every record of an older dataset, lacks it)."""
+    meta = read_dataset(dataset)
+    found = {}
+    for p in meta.get("poses", []):
+        path = Path(dataset) / "poses" / f"{p['pose']}.json"
+        rec = read_json(path) if path.is_file() else {}
+        if rec.get("labelled_by") == "outlines":
+            found[p["pose"]] = list(rec.get("classes", []))
+    return found
+
+
+def has_ground_truth(capture: Path) -> bool:
+    """Whether every pose of the capture names a simulator ground truth that exists (a rig's capture has none)."""
+    poses = read_manifest(capture)["poses"]
+    return bool(poses) and all(isinstance(p, dict) and isinstance(p.get("ground_truth"), str)
+                               and (Path(capture) / p["ground_truth"]).is_file() for p in poses)
+
+
+def _ground_truth(capture: Path, pose: dict) -> L.LabelMap:
+    rel = pose.get("ground_truth")
+    if not isinstance(rel, str) or not (capture / rel).is_file():
+        raise MonitorgenError(f"{capture / 'manifest.json'}: pose {pose.get('id')} has no simulator ground truth "
+                              "(`quality` scores labels against it: a rig's capture cannot be scored)")
+    return L.LabelMap.read(capture / rel)
 
 
 def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> QualityReport:
@@ -149,7 +187,7 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
         if pid not in by_id:
             raise MonitorgenError(f"{capture / 'manifest.json'}: has no pose {pid} (dataset from another capture?)")
         pred = L.LabelMap.read(dataset / rel)
-        gt = L.LabelMap.read(capture / by_id[pid]["ground_truth"])
+        gt = _ground_truth(capture, by_id[pid])
         if pred.shape != gt.shape:
             raise MonitorgenError(f"{dataset / rel}: size {pred.shape} differs from the ground truth's {gt.shape}")
         worst = 1.0
@@ -169,7 +207,10 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
         found += n_found
         spurious += n_spur
         per_pose.append({"pose": pid, "min_object_iou": round(worst, 4), "missed": n_gt - n_found})
-    rep = QualityReport(poses=len(first_label))
+    outlines = labelled_from_outlines(dataset)
+    rep = QualityReport(poses=len(first_label),
+                        labelled_by={"poses": sum(p not in outlines for p in first_label),
+                                     "outlines": sum(p in outlines for p in first_label)})
     for c, counts in cls.items():  # pixels_union: to judge how much a small class's IoU can be trusted
         rep.classes[tax.semantic_classes[c]] = {"iou": counts.iou, "boundary_f": bnd[c].f,
                                               "pixels_union": counts.union}
@@ -192,14 +233,16 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
 POSELESS_GOALS = {"object_iou": 0.97, "seal_iou": 0.90, "class_correct": 0.99}
 
 
-def evaluate_without_poses(capture: Path, seed: int = 0, config=None) -> dict:
+def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set[str] | None = None,
+                           classes_of: dict[str, list[str]] | None = None) -> dict:
     """The labels a rig without measured object poses gets (``monitorgen.mask.poseless``), scored the same way:
-    every pose of ``capture`` labelled from its frames, camera and the classes present only (a pose's
-    ``classes`` list, else its placed objects' classes: what an operator states), with ``monitorgen mask``'s
-    generator of that pose (``--seed``). Returns class and seal IoU (summed over poses), instances found
-    with their class (class-aware, IoU >= 0.5), objects detected whatever their class (class-agnostic) and
-    the share of those that got the right class, and the goals (objects >= 0.97, seal >= 0.90, every
-    instance found, class correct on >= 99 %)."""
+    every pose of ``capture`` (those of ``poses`` when given) labelled from its frames, camera and the classes
+    present only (:func:`monitorgen.formats.manifest.pose_classes`: a pose's ``classes`` list, else its
+    objects' classes; else ``classes_of[pose id]``, the classes ``monitorgen mask`` gave it), with
+    ``monitorgen mask``'s generator of that pose (``--seed``). Returns class and seal IoU (summed over poses),
+    instances found with their class (class-aware, IoU >= 0.5), objects detected whatever their class
+    (class-agnostic) and the share of those that got the right class, and the goals (objects >= 0.97, seal
+    >= 0.90, every instance found, class correct on >= 99 %)."""
     from .formats.dataset import label_rng
     from .formats.manifest import manifest_taxonomy
     from .io import read_image
@@ -213,57 +256,53 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None) -> dict:
     config = config or MaskConfig()
     cls = {c: _Counts() for c in tax.thing_ids}
     parts = {p: _Counts() for p in range(1, tax.num_parts)}
-    visible = found = spurious = detected = 0
-    for index, pose in enumerate(manifest["poses"]):
-        classes = pose.get("classes") or sorted({tax.semantic_classes[o["class_id"]] for o in pose["objects"]})
+    visible = found = spurious = detected = done = 0
+    for position, pose in enumerate(manifest["poses"]):
+        if poses is not None and pose.get("id") not in poses:
+            continue
+        classes = pose_classes(pose, tax) or (classes_of or {}).get(pose.get("id"))
+        if not classes:
+            raise MonitorgenError(f"{capture / 'manifest.json'}: pose {pose.get('id')} names no class present")
         blue, black = read_image(capture / pose["blue"]), read_image(capture / pose["black"])
-        gt = L.LabelMap.read(capture / pose["ground_truth"])
+        gt = _ground_truth(capture, pose)
         pred = mask_pose_without_poses(blue, black, Camera.from_manifest(pose["camera"]), list(classes), config,
-                                       label_rng(seed, index), tax).labels
-        for c in cls:
-            cls[c].add(pred.semantic == c, gt.semantic == c)
-        for p in parts:
-            parts[p].add(pred.part == p, gt.part == p)
+                                       label_rng(seed, pose_index(pose, position)), tax).labels
+        _add_poseless(pred, gt, tax, cls, parts)
         g, f, sp = match_instances(pred, gt, thing_ids=tax.thing_ids)
-        visible, found, spurious = visible + g, found + f, spurious + sp
+        visible, found, spurious, done = visible + g, found + f, spurious + sp, done + 1
         # class-agnostic: every thing labelled as one class, instances kept
         agn = L.LabelMap(np.where(np.isin(pred.semantic, tax.thing_ids), tax.thing_ids[0], pred.semantic)
                          .astype(np.uint8), pred.instance, pred.part)
         gt_agn = L.LabelMap(np.where(np.isin(gt.semantic, tax.thing_ids), tax.thing_ids[0], gt.semantic)
                             .astype(np.uint8), gt.instance, gt.part)
         detected += match_instances(agn, gt_agn, thing_ids=[tax.thing_ids[0]])[1]
-    out = {"poses": len(manifest["poses"]),
+    out = {"poses": done,
            "classes": {tax.semantic_classes[c]: {"iou": k.iou, "pixels_union": k.union} for c, k in cls.items()},
            "parts": {tax.part_classes[p]: {"iou": k.iou, "pixels_union": k.union} for p, k in parts.items()},
            "instances": {"visible": visible, "found_with_class": found, "detected": detected,
                          "spurious": spurious},
            "class_correct": found / detected if detected else None}
+    out["goals"] = _poseless_goals(out)
+    return out
+
+
+def _add_poseless(pred: L.LabelMap, gt: L.LabelMap, tax, cls: dict, parts: dict) -> None:
+    for c in cls:
+        cls[c].add(pred.semantic == c, gt.semantic == c)
+    for p in parts:
+        parts[p].add(pred.part == p, gt.part == p)
+
+
+def _poseless_goals(out: dict) -> dict[str, bool]:
     seal = out["parts"].get("transfusion_bag_seal", {}).get("iou")
-    out["goals"] = {
+    return {
         "object_iou>=0.97": all(v["iou"] is None or v["iou"] >= POSELESS_GOALS["object_iou"]
                                for v in out["classes"].values()),
         **({"seal_iou>=0.90": seal is None or seal >= POSELESS_GOALS["seal_iou"]}
            if "transfusion_bag_seal" in out["parts"] else {}),
-        "every_instance_found": found == visible,
+        "every_instance_found": out["instances"]["found_with_class"] == out["instances"]["visible"],
         "class_correct>=0.99": out["class_correct"] is None or out["class_correct"] >= POSELESS_GOALS["class_correct"],
     }
-    return out
-
-
-def format_without_poses(res: dict) -> str:
-    """:func:`evaluate_without_poses`'s result as plain-text lines."""
-    def f(v):
-        return "  -   " if v is None else f"{v:.4f}"
-
-    lines = [f"without placed poses (classes only, monitorgen.mask.poseless), {res['poses']} poses",
-             f"{'class':<24}{'IoU':>8}"]
-    lines += [f"{name:<24}{f(c['iou']):>8}" for name, c in res["classes"].items()]
-    lines += [f"{name:<24}{f(p['iou']):>8}" for name, p in res["parts"].items() if p["pixels_union"]]
-    i = res["instances"]
-    lines.append(f"instances: visible {i['visible']}, found with their class {i['found_with_class']}, detected "
-                 f"{i['detected']}, spurious {i['spurious']}; class correct {f(res['class_correct'])}")
-    lines.append("goals: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in res["goals"].items()))
-    return "\n".join(lines)
 
 
 def format_table(rep: QualityReport) -> str:
@@ -271,7 +310,9 @@ def format_table(rep: QualityReport) -> str:
     def f(v):
         return "  -   " if v is None else f"{v:.4f}"
 
-    lines = [f"label quality over {rep.poses} poses (auto-labels vs simulator ground truth)",
+    outlines = rep.labelled_by.get("outlines", 0)
+    how = f"; {outlines} labelled from their outlines, {rep.poses - outlines} with placed poses" if outlines else ""
+    lines = [f"label quality over {rep.poses} poses (auto-labels vs simulator ground truth{how})",
              f"{'class':<24}{'IoU':>8}{'bound.F@2':>11}{'pixels':>10}"]
     for name, c in rep.classes.items():
         lines.append(f"{name:<24}{f(c['iou']):>8}{f(c['boundary_f']):>11}{c['pixels_union']:>10}")
@@ -285,17 +326,47 @@ def format_table(rep: QualityReport) -> str:
     return "\n".join(lines)
 
 
+def format_side_by_side(rep: QualityReport) -> str:
+    """The dataset's labels and the same poses labelled without poses (``rep.without_poses``), side by side:
+    IoU per class and part, instances found with their class, spurious pieces, goals."""
+    def f(v):
+        return "  -   " if v is None else f"{v:.4f}"
+
+    res = rep.without_poses
+    outlines = rep.labelled_by.get("outlines", 0)
+    first = "with poses" if not outlines else ("from outlines" if outlines == rep.poses else "dataset")
+    lines = [f"both paths, the same {res['poses']} poses: the dataset's labels ({rep.poses - outlines} with placed "
+             f"poses, {outlines} from outlines) vs the classes present alone",
+             f"{'class / part':<24}{first:>14}{'without poses':>15}"]
+    for name, c in res["classes"].items():
+        lines.append(f"{name:<24}{f(rep.classes[name]['iou']):>14}{f(c['iou']):>15}")
+    for name, p in res["parts"].items():
+        if p["pixels_union"] or rep.parts[name]["pixels_union"]:
+            lines.append(f"{name:<24}{f(rep.parts[name]['iou']):>14}{f(p['iou']):>15}")
+    i, j = rep.instances, res["instances"]
+    lines.append(f"{'found with their class':<24}{i['found']:>9} / {i['visible']:<2}{j['found_with_class']:>10} / "
+                 f"{j['visible']:<2}")
+    lines.append(f"{'spurious':<24}{i['spurious']:>14}{j['spurious']:>15}")
+    lines.append(f"{'class correct':<24}{'':>14}{f(res['class_correct']):>15}  (of {j['detected']} detected)")
+    for name, goals in ((first, rep.goals), ("without poses", res["goals"])):
+        lines.append(f"goals, {name}: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in goals.items()))
+    return "\n".join(lines)
+
+
 def run_quality(dataset: Path, capture: Path | None = None, tolerance: int = 2,
                 without_poses: bool = False) -> QualityReport:
     """``monitorgen quality``: evaluate, write ``DATASET/quality.json``, return the report. With
-    ``without_poses`` the capture is also labelled without its placed poses (:func:`evaluate_without_poses`,
-    the dataset's labelling seed), reported as ``rep.without_poses`` and under ``without_poses`` in the file."""
+    ``without_poses`` the dataset's poses are also labelled without their placed poses
+    (:func:`evaluate_without_poses`, the dataset's labelling seed, the default mask config), reported as
+    ``rep.without_poses`` and under ``without_poses`` in the file."""
     rep = evaluate(dataset, capture, tolerance)
     doc = rep.as_dict() | {"tolerance_px": tolerance}
     if without_poses:
         meta = read_dataset(Path(dataset))
         rep.without_poses = evaluate_without_poses(Path(capture) if capture else Path(meta["capture"]),
-                                                   int(meta.get("seed", 0) or 0))
+                                                   int(meta.get("seed", 0) or 0),
+                                                   poses={im["pose"] for im in meta["images"]},
+                                                   classes_of=labelled_from_outlines(Path(dataset)))
         doc["without_poses"] = rep.without_poses
     write_json(Path(dataset) / "quality.json", doc)
     return rep

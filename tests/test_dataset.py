@@ -160,3 +160,136 @@ def test_cli_prints_the_quality_table(tiny_capture, tmp_path):
     result = CliRunner().invoke(main, ["mask", str(tiny_capture), "--out", str(tmp_path / "ds")])
     assert result.exit_code == 0, result.output
     assert "transfusion_bag_seal" in result.output and (tmp_path / "ds" / "quality.json").is_file()
+
+
+# --- poses whose objects carry no pose: labelled from their outlines ---------------------------------------
+
+
+def _edit_objects(capture, edit):
+    """Rewrite every pose record of ``capture``'s manifest with ``edit(pose)``; returns the original poses."""
+    manifest = read_json(capture / "manifest.json")
+    original = [dict(p) for p in manifest["poses"]]
+    for p in manifest["poses"]:
+        edit(p)
+    write_json(capture / "manifest.json", manifest)
+    return original
+
+
+def _class_only(pose):
+    pose["objects"] = [{"class": o["class"], "class_id": o["class_id"]} for o in pose["objects"]]
+
+
+def test_mask_labels_a_capture_whose_objects_name_only_their_class(tiny_capture, copy_capture, tmp_path):
+    from monitorgen.dataset import read_dataset
+    from monitorgen.formats.dataset import label_rng
+    from monitorgen.mask.config import MaskConfig
+    from monitorgen.mask.pipeline import Camera
+    from monitorgen.mask.poseless import mask_pose_without_poses
+    from monitorgen.quality import match_instances
+
+    cap = copy_capture(tiny_capture)
+    poses = _edit_objects(cap, _class_only)
+    ds = tmp_path / "ds"
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(ds)])
+    assert result.exit_code == 0, result.output
+    assert "2 of the poses labelled from their outlines" in result.output and "bound.F@2" in result.output
+    meta = read_dataset(ds)
+    assert len(meta["images"]) == sum(len(p["textured"]) for p in poses) and not meta["skipped"]
+    label_of = {im["pose"]: im["label"] for im in meta["images"]}
+    visible = found = 0
+    for index, pose in enumerate(poses):
+        classes = sorted({o["class"] for o in pose["objects"]})
+        rec = read_json(ds / "poses" / f"{pose['id']}.json")
+        assert rec["labelled_by"] == "outlines" and rec["classes"] == classes
+        labels = L.LabelMap.read(ds / label_of[pose["id"]])
+        g, f, _ = match_instances(labels, L.LabelMap.read(cap / pose["ground_truth"]))  # a wrong class is no match
+        visible, found = visible + g, found + f
+        # the pose-free path itself, on the pair, with the pose's generator
+        direct = mask_pose_without_poses(read_image(cap / pose["blue"]), read_image(cap / pose["black"]),
+                                         Camera.from_manifest(pose["camera"]), classes, MaskConfig(),
+                                         label_rng(0, index)).labels
+        assert all(np.array_equal(a, b) for a, b in zip(vars(labels).values(), vars(direct).values()))
+    assert visible > 0 and found == visible
+
+
+def test_placed_poses_keep_their_path_and_records(tiny_dataset):
+    for rec in (tiny_dataset / "poses").glob("pose_*.json"):
+        rec = read_json(rec)
+        assert "labelled_by" not in rec and "classes" not in rec and rec["placed"] > 0
+
+
+def test_a_pose_listing_only_its_classes_and_the_classes_option(tiny_capture, copy_capture, tmp_path):
+    cap = copy_capture(tiny_capture)
+    named = {}
+
+    def drop(pose):
+        named[pose["id"]] = sorted({o["class"] for o in pose.pop("objects")})
+        if len(named) == 1:
+            pose["classes"] = named[pose["id"]]  # the first lists its classes, the second names none
+
+    _edit_objects(cap, drop)
+    first, second = named
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds"), "--no-quality"])
+    assert result.exit_code == 0, result.output
+    meta = read_json(tmp_path / "ds" / "dataset.json")
+    assert [s["pose"] for s in meta["skipped"]] == [second] and "'classes'" in meta["skipped"][0]["reason"]
+    assert read_json(tmp_path / "ds" / "poses" / f"{first}.json")["classes"] == named[first]
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds2"), "--no-quality",
+                                       "--classes", ",".join(named[second])])
+    assert result.exit_code == 0, result.output
+    for pid, classes in named.items():  # a pose's own list wins over --classes
+        rec = read_json(tmp_path / "ds2" / "poses" / f"{pid}.json")
+        assert rec["labelled_by"] == "outlines" and rec["classes"] == classes and rec["instances"]
+
+
+@pytest.mark.parametrize("fault, said", [
+    ("no_class", "names no class"),
+    ("class_and_id_disagree", "disagree"),
+    ("unknown_class", "'class' 'teapot' is not a thing class"),
+    ("placed_and_not", "names only its class"),
+])
+def test_an_object_record_without_a_usable_class_is_one_line(fault, said, tiny_capture, copy_capture, tmp_path):
+    def edit(pose):
+        if fault == "placed_and_not":
+            pose["objects"][0] = {"class": pose["objects"][0]["class"]}
+            return
+        _class_only(pose)
+        o = pose["objects"][0]
+        if fault == "no_class":
+            pose["objects"][0] = {}
+        elif fault == "class_and_id_disagree":
+            o["class_id"] = L.BOTTLE if o["class"] != "bottle" else L.MEDICAL_BAG
+        else:
+            del o["class_id"]
+            o["class"] = "teapot"
+
+    cap = copy_capture(tiny_capture)
+    _edit_objects(cap, edit)
+    for extra in ([], ["--strict"]):
+        result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds"), *extra])
+        assert result.exit_code == 2 and "Traceback" not in result.output
+        last = result.output.strip().splitlines()[-1]
+        assert last.startswith("Error: ") and said in last and "object #0" in last and len(last) < 300
+        assert not (tmp_path / "ds").exists()
+
+
+def test_classes_option_naming_no_thing_class_is_one_line(tiny_capture, tmp_path):
+    result = CliRunner().invoke(main, ["mask", str(tiny_capture), "--out", str(tmp_path / "ds"), "--classes",
+                                       "bottle,teapot"])
+    assert result.exit_code == 2 and "--classes names 'teapot'" in result.output
+    assert not (tmp_path / "ds").exists()
+
+
+def test_a_capture_without_ground_truth_is_labelled_and_not_scored(tiny_capture, copy_capture, tmp_path):
+    cap = copy_capture(tiny_capture)
+
+    def rig(pose):  # what a rig records: no simulator ground truth, no object poses
+        _class_only(pose)
+        (cap / pose.pop("ground_truth")).unlink()
+
+    _edit_objects(cap, rig)
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds")])
+    assert result.exit_code == 0, result.output
+    assert "quality: not measured (the capture has no simulator ground truth)" in result.output
+    result = CliRunner().invoke(main, ["quality", str(tmp_path / "ds")])
+    assert result.exit_code == 2 and "no simulator ground truth" in result.output.strip().splitlines()[-1]

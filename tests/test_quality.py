@@ -9,8 +9,8 @@ from click.testing import CliRunner
 
 from monitorgen import labels as L
 from monitorgen.cli import main
-from monitorgen.io import read_json
-from monitorgen.quality import boundary_f, evaluate, match_instances, run_quality
+from monitorgen.io import read_json, write_json
+from monitorgen.quality import boundary_f, evaluate, format_side_by_side, format_table, match_instances, run_quality
 
 
 def _square(shift: int = 0, size: int = 64) -> np.ndarray:
@@ -78,13 +78,47 @@ def test_quality_without_poses_scores_the_capture_labelled_from_its_classes_alon
     shutil.copytree(tiny_dataset, ds)
     result = CliRunner().invoke(main, ["quality", str(ds), "--without-poses"])
     assert result.exit_code == 0, result.output
-    assert "without placed poses" in result.output and "class correct" in result.output
-    saved = read_json(ds / "quality.json")["without_poses"]
-    inst = saved["instances"]
+    alone = read_json(ds / "quality.json")["without_poses"]
+    inst = alone["instances"]
     # the tiny capture's objects are found and classed from the outlines alone (class-aware matching)
     assert inst["visible"] > 0 and inst["found_with_class"] == inst["visible"] == inst["detected"]
-    assert saved["class_correct"] == 1.0
-    for name, c in saved["classes"].items():
+    assert alone["class_correct"] == 1.0
+    for name, c in alone["classes"].items():
         assert c["iou"] is None or c["iou"] > 0.9, name
-    # the placed-pose report is unchanged by it
-    assert read_json(ds / "quality.json")["classes"] == run_quality(ds).classes
+    # the placed-pose report is unchanged by it, and both paths stand side by side, row by row
+    rep = run_quality(ds)
+    saved = read_json(ds / "quality.json")
+    assert saved["classes"] == rep.classes and "labelled_by" not in saved
+    lines = result.output.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("class / part"))
+    assert lines[head].split()[-4:] == ["with", "poses", "without", "poses"]
+    row = next(line for line in lines[head:] if line.startswith("bottle"))
+    assert row.split()[1:] == [f"{rep.classes['bottle']['iou']:.4f}", f"{alone['classes']['bottle']['iou']:.4f}"]
+    found = next(line for line in lines[head:] if line.startswith("found with their class"))
+    assert found.split()[4:] == [str(rep.instances["found"]), "/", str(rep.instances["visible"]),
+                                 str(inst["found_with_class"]), "/", str(inst["visible"])]
+
+
+def test_quality_of_a_dataset_labelled_from_outlines_counts_its_path(tiny_capture, copy_capture, tmp_path):
+    from monitorgen.dataset import DatasetConfig, build_dataset
+
+    cap = copy_capture(tiny_capture)
+    manifest = read_json(cap / "manifest.json")
+    manifest["poses"][1]["objects"] = [{"class": o["class"]} for o in manifest["poses"][1]["objects"]]
+    write_json(cap / "manifest.json", manifest)
+    build_dataset(DatasetConfig(capture=cap, out=tmp_path / "ds"), progress=False)
+    rep = run_quality(tmp_path / "ds", without_poses=True)
+    assert rep.labelled_by == {"poses": 1, "outlines": 1}
+    assert read_json(tmp_path / "ds" / "quality.json")["labelled_by"] == rep.labelled_by
+    assert "1 labelled from their outlines, 1 with placed poses" in format_table(rep)
+    assert "dataset" in format_side_by_side(rep).splitlines()[1]
+    # every pose from its outlines: `mask`'s labels are the in-process path's, figure for figure
+    manifest["poses"][0]["objects"] = [{"class": o["class"]} for o in manifest["poses"][0]["objects"]]
+    write_json(cap / "manifest.json", manifest)
+    build_dataset(DatasetConfig(capture=cap, out=tmp_path / "all"), progress=False)
+    rep = run_quality(tmp_path / "all", without_poses=True)
+    assert rep.labelled_by == {"poses": 0, "outlines": 2}
+    assert "from outlines" in format_side_by_side(rep).splitlines()[1]
+    assert {n: c["iou"] for n, c in rep.without_poses["classes"].items()} == \
+        {n: rep.classes[n]["iou"] for n in rep.without_poses["classes"]}
+    assert rep.instances["found"] == rep.without_poses["instances"]["found_with_class"] > 0

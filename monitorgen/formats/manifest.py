@@ -157,10 +157,13 @@ def check_capture_out(out: str | Path, arguments: dict[str, Any], shard: dict[st
 # --- the pose record, as the mask reads it -----------------------------------------------------------------
 
 # The fields of a pose record that `monitorgen mask` reads (the contract for captures written by another
-# tool; docs/mask.md, "What a capture must carry"). Anything else in the record is ignored.
-POSE_FIELDS = ("id", "blue", "black", "textured", "camera", "objects")
+# tool; docs/mask.md, "What a capture must carry" and "What a rig must record"). Anything else is ignored.
+POSE_FIELDS = ("id", "blue", "black", "textured", "camera")
 CAMERA_FIELDS = ("K", "world_T_camera", "width", "height")
 OBJECT_FIELDS = ("class_id", "instance", "position", "quat_wxyz", "half_extent")
+PLACEMENT_FIELDS = ("position", "quat_wxyz", "half_extent")
+"""An object record with any of these is placed (it must then carry every field of OBJECT_FIELDS); one with
+none of them names only its class (``class`` and / or ``class_id``): its pose is labelled from its outlines."""
 
 
 def _matrix(value, rows: int, cols: int) -> bool:
@@ -189,11 +192,90 @@ def too_many_instances(pose: Any) -> str | None:
     return None
 
 
-def pose_problem(pose: Any, index: int, taxonomy: Taxonomy | None = None) -> str | None:
+def _is_placed(obj: Any) -> bool:
+    return isinstance(obj, dict) and any(k in obj for k in PLACEMENT_FIELDS)
+
+
+def class_names_problem(names: Any, taxonomy: Taxonomy | None = None) -> str | None:
+    """Why ``names`` is not a non-empty list of the taxonomy's thing class names, or None."""
+    tax = taxonomy or default_taxonomy()
+    things = [tax.semantic_classes[i] for i in tax.thing_ids]
+    if not (isinstance(names, (list, tuple)) and names and all(isinstance(n, str) for n in names)):
+        return f"must be a non-empty list of class names {things}"
+    unknown = [n for n in names if n not in things]
+    return f"names {unknown[0]!r}, not a thing class {things}" if unknown else None
+
+
+def _class_of(obj: dict, tax: Taxonomy) -> tuple[str | None, str | None]:
+    """(the class name of a class-only object record, the problem with it): its ``class`` and / or
+    ``class_id``, which must agree."""
+    things = [tax.semantic_classes[i] for i in tax.thing_ids]
+    name = obj.get("class")
+    if "class_id" in obj:
+        cid = obj["class_id"]
+        if isinstance(cid, bool) or cid not in list(tax.thing_ids):
+            return None, f"'class_id' {cid!r} is not a thing class {list(tax.thing_ids)}"
+        if name is not None and name != tax.semantic_classes[cid]:
+            return None, f"'class' {name!r} and 'class_id' {cid} ({tax.semantic_classes[cid]}) disagree"
+        return tax.semantic_classes[cid], None
+    if name is None:
+        return None, "names no class (give 'class' or 'class_id')"
+    if name not in things:
+        return None, f"'class' {name!r} is not a thing class {things}"
+    return name, None
+
+
+def _placed_problem(o: dict, thing_ids: list[int]) -> str | None:
+    """The first thing wrong with a placed object record, or None."""
+    missing = [k for k in OBJECT_FIELDS if k not in o]
+    if missing:
+        return f"lacks {', '.join(repr(k) for k in missing)}"
+    if o["class_id"] not in thing_ids or isinstance(o["class_id"], bool):
+        return f"'class_id' {o['class_id']!r} is not a thing class {thing_ids}"
+    if not (_size(o["instance"]) and o["instance"] <= MAX_INSTANCES):
+        return f"'instance' must be an integer in 1..{MAX_INSTANCES}, got {o['instance']!r}"
+    for key, n in (("position", 3), ("quat_wxyz", 4), ("half_extent", 3)):
+        if not _vector(o[key], n):
+            return f"{key!r} must be {n} numbers"
+    if not np.linalg.norm(np.asarray(o["quat_wxyz"], float)) > 0:
+        return "'quat_wxyz' is zero"
+    return None
+
+
+def _objects_problem(pose: dict, where: str, tax: Taxonomy, classes: tuple[str, ...]) -> str | None:
+    """The first thing wrong with a pose's ``objects`` and ``classes`` (see :func:`pose_free_classes`)."""
+    if "objects" not in pose and "classes" not in pose and not classes:
+        return f"{where} record lacks 'objects' (its placed objects, or 'classes': the classes present)"
+    objects = pose.get("objects", [])
+    if not isinstance(objects, list):
+        return f"{where}: 'objects' must be a list of placed objects"
+    if "classes" in pose:
+        why = class_names_problem(pose["classes"], tax)
+        if why:
+            return f"{where}: 'classes' {why}"
+    bad = next((j for j, o in enumerate(objects) if not isinstance(o, dict)), None)
+    if bad is not None:
+        return f"{where}: object #{bad} is not a record"
+    placed = [_is_placed(o) for o in objects]
+    if any(placed) and not all(placed):
+        return (f"{where}: object #{placed.index(True)} is placed and object #{placed.index(False)} names only its "
+                "class; give every object of a pose its pose, or none")
+    thing_ids = list(tax.thing_ids)
+    for j, o in enumerate(objects):
+        name, why = (None, _placed_problem(o, thing_ids)) if placed[j] else _class_of(o, tax)
+        if why:
+            return f"{where}: object #{j} {why}"
+        if name is not None and "classes" in pose and name not in pose["classes"]:
+            return f"{where}: object #{j} is a {name}, which the pose's 'classes' {pose['classes']} lacks"
+    return None
+
+
+def pose_problem(pose: Any, index: int, taxonomy: Taxonomy | None = None, classes: tuple[str, ...] = ()) -> str | None:
     """The first thing wrong with a pose record for the mask (a missing or malformed field it reads), or
     None. Every field is checked here, the same way, before any frame is read or anything written;
-    class ids against ``taxonomy`` (default: the project's own)."""
-    thing_ids = list((taxonomy or default_taxonomy()).thing_ids)
+    class ids and names against ``taxonomy`` (default: the project's own). ``classes``: the run's classes
+    for a pose that names none (``monitorgen mask --classes``; checked by the caller)."""
+    tax = taxonomy or default_taxonomy()
     where = f"pose #{index}"
     if not isinstance(pose, dict):
         return f"{where} is not a record"
@@ -223,22 +305,26 @@ def pose_problem(pose: Any, index: int, taxonomy: Taxonomy | None = None) -> str
         return f"{where}: camera 'world_T_camera' must be a 4 x 4 matrix of numbers"
     if not (_size(cam["width"]) and _size(cam["height"])):
         return f"{where}: camera 'width' and 'height' must be positive integers"
-    objects = pose["objects"]
-    if not isinstance(objects, list):
-        return f"{where}: 'objects' must be a list of placed objects"
-    for j, o in enumerate(objects):
-        if not isinstance(o, dict):
-            return f"{where}: object #{j} is not a record"
-        missing = [k for k in OBJECT_FIELDS if k not in o]
-        if missing:
-            return f"{where}: object #{j} lacks {', '.join(repr(k) for k in missing)}"
-        if o["class_id"] not in thing_ids or isinstance(o["class_id"], bool):
-            return f"{where}: object #{j} 'class_id' {o['class_id']!r} is not a thing class {thing_ids}"
-        if not (_size(o["instance"]) and o["instance"] <= MAX_INSTANCES):
-            return f"{where}: object #{j} 'instance' must be an integer in 1..{MAX_INSTANCES}, got {o['instance']!r}"
-        for key, n in (("position", 3), ("quat_wxyz", 4), ("half_extent", 3)):
-            if not _vector(o[key], n):
-                return f"{where}: object #{j} {key!r} must be {n} numbers"
-        if not np.linalg.norm(np.asarray(o["quat_wxyz"], float)) > 0:
-            return f"{where}: object #{j} 'quat_wxyz' is zero"
-    return None
+    return _objects_problem(pose, where, tax, tuple(classes))
+
+
+def pose_classes(pose: dict, taxonomy: Taxonomy | None = None, classes: tuple[str, ...] = ()) -> list[str]:
+    """The class names present in a (checked) pose, sorted: its ``classes`` list, else its objects' classes
+    (placed or not), else the run's ``classes``."""
+    tax = taxonomy or default_taxonomy()
+    if pose.get("classes"):
+        return sorted(set(pose["classes"]))
+    names = {tax.semantic_classes[o["class_id"]] if "class_id" in o else o["class"] for o in pose.get("objects", [])}
+    return sorted(names or set(classes))
+
+
+def pose_free_classes(pose: dict, taxonomy: Taxonomy | None = None,
+                      classes: tuple[str, ...] = ()) -> list[str] | None:
+    """For a checked pose that is to be labelled from its outlines, the classes present; None for one whose
+    objects are placed (the placed-pose path). A pose is labelled from its outlines when its object records
+    name only their class, or it has none and lists its ``classes``, or it has none and the run gives
+    ``classes``; one with no object and no class at all keeps the placed-pose path (nothing placed)."""
+    objects = pose.get("objects", [])
+    if objects and all(_is_placed(o) for o in objects):
+        return None
+    return pose_classes(pose, taxonomy, classes) or None
