@@ -123,21 +123,32 @@ class Planner:
             qs.append(q)
         return qs
 
+    def above(self, point: np.ndarray, closing: np.ndarray, q_now: np.ndarray, height: float
+              ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(the closing direction, of ``closing`` and ``-closing`` the one nearer ``q_now``; joint angles with
+        the tool ``height`` above ``point``), or None if unreachable."""
+        best = None
+        for n in (np.asarray(closing, float), -np.asarray(closing, float)):
+            q = self.tool(point + height * np.array([0.0, 0.0, 1.0]), n)
+            if q is None:
+                continue
+            cost = float(np.abs(q - q_now).max())
+            if best is None or cost < best[0]:
+                best = (cost, n, q)
+        return None if best is None else (best[1], best[2])
+
+    def line(self, start: np.ndarray, end: np.ndarray, closing: np.ndarray) -> list[np.ndarray] | None:
+        """Joint angles at ``segment_points - 1`` points along the straight tool line (start excluded)."""
+        return self._line(np.asarray(start, float), np.asarray(end, float), closing)
+
     def grasp(self, point: np.ndarray, closing: np.ndarray, q_now: np.ndarray) -> list[Segment] | None:
         """Segments of a pinch at ``point`` (fingertip height) closing along ``closing``; None if unreachable."""
         c = self.cfg
         up = np.array([0.0, 0.0, 1.0])
-        best = None
-        for n in (np.asarray(closing, float), -np.asarray(closing, float)):
-            above = self.tool(point + c.approach_height * up, n)
-            if above is None:
-                continue
-            cost = float(np.abs(above - q_now).max())
-            if best is None or cost < best[0]:
-                best = (cost, n, above)
-        if best is None:
+        found = self.above(point, closing, q_now, c.approach_height)
+        if found is None:
             return None
-        _, n, above = best
+        n, above = found
         down = self._line(point + c.approach_height * up, point, n)
         lift = self._line(point, point + c.lift_height * up, n)
         if down is None or lift is None:
@@ -165,11 +176,14 @@ class Executor:
         q = self.scene.arm_reference(self.data)
         self.run([Segment(q, seconds, float(self.data.ctrl[self.scene.finger_actuators[0]]))], on_step)
 
-    def run(self, segments: list[Segment], on_step: Callable[[float], None] | None = None) -> None:
-        """Execute ``segments``; ``on_step(t)`` is called after every step (t: seconds since the start)."""
+    def run(self, segments: list[Segment], on_step: Callable[[float], None] | None = None,
+            stop: Callable[[], bool] | None = None) -> int | None:
+        """Execute ``segments``; ``on_step(t)`` is called after every step (t: seconds since the start).
+        ``stop`` (a guarded move): checked after every step; when it says so the arm's set point is put where
+        the arm is (it stops there, at rest) and the index of the segment it stopped in is returned (else None)."""
         s, d = self.scene, self.data
         t = 0.0
-        for seg in segments:
+        for i, seg in enumerate(segments):
             q0 = s.arm_reference(d)
             c0 = float(d.ctrl[s.finger_actuators[0]])
             steps = max(1, int(round(seg.duration / self.dt)))
@@ -186,4 +200,8 @@ class Executor:
                 t += self.dt
                 if on_step is not None:
                     on_step(t)
+                if stop is not None and stop():
+                    s.set_arm(d, d.qpos[s.arm_qpos_adr].copy())
+                    return i
             s.set_arm(d, seg.q)
+        return None

@@ -37,7 +37,9 @@ import numpy as np
 
 from ..realism import RealismConfig
 from ..render import CameraRenderer
+from . import fit as F
 from . import grasp_point as G
+from . import pinch as P
 from .motion import Executor, MotionConfig, Planner, Segment
 from .perceive import View, back_project, look, part_iou, project, ray_to_height, support_plane, target_masks
 from .scene import FINGER_OPEN, LUG_HALF_THICKNESS, BagPose, GraspScene
@@ -45,6 +47,7 @@ from .scene import FINGER_OPEN, LUG_HALF_THICKNESS, BagPose, GraspScene
 LUG_AT_BORDER = "lug at the image border"
 UNREACHABLE = "grasp point out of reach"
 DROPPED = "not held after the lift"
+NO_FIT = "no pinch fits"
 NOT_BY_LUG = "held, but not by the lug"
 DEPTHS = ("sensor", "clean")
 
@@ -88,6 +91,14 @@ class TrialConfig:
     extra_picks: int = 1
     disturb_distance: float = 0.01
     disturb_angle_deg: float = 10.0
+    fit: F.FitConfig = F.FitConfig()
+    """The pads' and the path's check against the depth, the candidate pinches, the push (:mod:`.fit`)."""
+    pinch: P.PinchConfig = P.PinchConfig()
+    """The force-controlled descent's thresholds (:mod:`.pinch`)."""
+    check_fit: bool = True
+    """False: the straight pinch of the free bag, no check (the former behaviour, for comparison)."""
+    max_pushes: int = 1
+    """Pushes per trial where no pinch fits (each then re-perceives)."""
 
 
 @dataclass
@@ -104,18 +115,40 @@ class Frame:
 
 @dataclass
 class Candidate:
-    """A perceived target with its grasp point (or why none) and how free and whole it looks."""
+    """A perceived target with its grasp point (or why none), how free and whole it looks, and the pinch
+    chosen for it (:func:`.fit.choose`: the first candidate pinch that fits, None where none does)."""
 
     target: object
     result: G.GraspPoint | G.NoGrasp
     point: np.ndarray | None = None
     blocked: float = 1.0
     whole: bool = False
+    pinch: F.Pinch | None = None
+    verdict: F.Verdict | None = None
+    checked: int = 0
+    fallback: F.Pinch | None = None
+    support_z: float = 0.0
+
+    @property
+    def fits(self) -> bool:
+        return self.pinch is not None
 
     def key(self) -> tuple:
         ok = isinstance(self.result, G.GraspPoint)
         length = self.result.length if ok else 0.0
-        return (not ok, self.blocked > 0.05, not self.whole, round(self.blocked, 3), -length)
+        change = self.pinch.change if self.pinch is not None else 99.0
+        return (not ok, not self.fits, not self.whole, self.blocked > 0.05, round(change, 2),
+                round(self.blocked, 3), -length)
+
+    def choice(self) -> dict:
+        """What the report records of the pinch chosen for this target (or why none fits)."""
+        v = self.verdict
+        out = {"fits": self.fits, "checked": self.checked, "why_not": None if v is None else v.reason,
+               "too_high_points": None if v is None else list(v.high)}
+        p = self.pinch or self.fallback
+        if p is not None:
+            out.update(turn_deg=float(np.rad2deg(p.turn)), inset_mm=float(1000 * p.inset))
+        return out
 
 
 def locate(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, ...], cfg: TrialConfig,
@@ -206,9 +239,14 @@ class PickRunner:
                 return q
         return self.q_overview
 
-    def _candidates(self, view: View, labels, rng: np.random.Generator) -> list[Candidate]:
+    def _candidates(self, view: View, labels, rng: np.random.Generator, memory: F.FailureMemory | None = None
+                    ) -> list[Candidate]:
         c = self.cfg
         depth = view.sensor_depth if c.depth == "sensor" and view.sensor_depth is not None else view.depth
+        memory = F.FailureMemory() if memory is None else memory
+        table = support_plane(np.zeros(depth.shape, bool), labels, depth, view.K, view.world_T_camera,
+                              self.stuff_ids, rng)
+        hm = F.height_map(depth, labels.instance, view.K, view.world_T_camera, table, c.fit.stride)
         out = []
         for t in target_masks(labels, self.class_id, self.part_id):
             result, point = locate(t, labels, view, depth, self.stuff_ids, c, self.motion.fingertip_clearance, rng)
@@ -216,6 +254,14 @@ class PickRunner:
             if isinstance(result, G.GraspPoint):
                 cand.blocked = footprint_blocked(t, labels, result, point, view, c)
                 cand.whole = min(abs(result.length - L) for L in c.bag_lengths) < 0.02
+                cand.support_z = float(table[0] * point[0] + table[1] * point[1] + table[2])
+                straight = F.Pinch(point, result.closing)
+                if c.check_fit:
+                    lug_under = point[2] - self.motion.fingertip_clearance - cand.support_z
+                    cand.pinch, cand.verdict, cand.checked, cand.fallback = F.choose(
+                        point, result.closing, result.axis, hm, t.instance, lug_under, memory, c.fit)
+                else:
+                    cand.pinch, cand.fallback = straight, straight
                 if _lug_at_border(t.mask, result, view, c):
                     cand.result = G.NoGrasp(LUG_AT_BORDER)
             out.append(cand)
@@ -254,74 +300,24 @@ class PickRunner:
 
     def _pick(self, rng: np.random.Generator) -> tuple[dict, list[Frame]]:
         s, d, c = self.scene, self.data, self.cfg
-        step = self._step
         live = [k for k in range(len(s.assets)) if not s.is_parked(d, k)]
         before = {k: s.object_pose(d, k) for k in live}
-        trials, frames = [], []
-        estimate = None
-        held = None
+        trials, frames, memory = [], [], F.FailureMemory()
+        estimate, held = None, None
         for trial in range(1, c.max_trials + 1):
             t0, observed0 = time.perf_counter(), self._observer_s
             q_look = self._look_pose(trial, estimate, rng)
-            self.executor.run([Segment(q_look, self.motion.move_time, FINGER_OPEN, "look")], step)
-            self.executor.settle(0.1, step)
-            perceive_s, looks = 0.0, 0
-            while True:  # a look, and one re-centred look where the chosen bag touches the image border
-                looks += 1
-                view = look(s, d, self.renderer, rng.spawn(1)[0], self.realism)
-                t_perceive = time.perf_counter()
-                labels = self.perception(view)
-                perceive_s += time.perf_counter() - t_perceive
-                cands = self._candidates(view, labels, rng)
-                best = cands[0] if cands else None
-                if best is not None:  # the grasp point where there is one (also with its lug cut by the border)
-                    pts = ray_to_height(G.mask_points(best.target.mask), view.K, view.world_T_camera, 0.005)
-                    estimate = best.point[:2] if best.point is not None else pts[:, :2].mean(axis=0)
-                if looks > 1 or best is None or not _touches_border(best.target.mask, c.border_px):
-                    break
-                q_centre = self.planner.look(np.array([*estimate, 0.0]), c.centre_distance, np.pi / 2, 0.0)
-                if q_centre is None:
-                    break
-                self.executor.run([Segment(q_centre, self.motion.move_time, FINGER_OPEN, "centre")], step)
-                self.executor.settle(0.1, step)
-            record = {"trial": trial, "looks": looks, "candidates": len(cands),
+            seen = self._perceive(q_look, rng, memory)
+            estimate = seen["estimate"] if seen["estimate"] is not None else estimate
+            view, labels, best = seen["view"], seen["labels"], seen["best"]
+            record = {"trial": trial, "looks": seen["looks"], "candidates": len(seen["cands"]),
                       "seal_iou": part_iou(labels, view.ground_truth, self.part_id, self.true_part_id)}
+            if seen["pushes"]:
+                record["pushes"] = seen["pushes"]
             frame = Frame(view.rgb, labels, None, None, self.class_id, self.part_id)
             frames.append(frame)
-            result = best.result if best is not None else G.NoGrasp(G.NO_BAG)
-            if isinstance(result, G.GraspPoint):
-                point = best.point
-                px = project(point[None], view.K, view.world_T_camera)[0]
-                tip = project((point + 0.03 * np.r_[result.closing, 0.0])[None], view.K, view.world_T_camera)[0]
-                frame.grasp_px, frame.closing_px = px, tip
-                target_bag, err = self._nearest_bag(point)
-                record.update(grasp_point=[float(v) for v in point], grasp_error_mm=err,
-                              target=target_bag.index, target_model=target_bag.name,
-                              height_error_mm=float(1000 * (point[2] - self.motion.fingertip_clearance
-                                                            - (s.lug_position(d, target_bag)[2] - LUG_HALF_THICKNESS))),
-                              yaw_deg=float(np.rad2deg(result.yaw)), blocked=best.blocked, whole=best.whole)
-            if isinstance(result, G.NoGrasp):
-                record["outcome"] = result.reason
-            else:
-                segments = self.planner.grasp(point, result.closing, d.qpos[s.arm_qpos_adr].copy())
-                if segments is None:
-                    record["outcome"] = UNREACHABLE
-                else:
-                    self.executor.run(segments, step)
-                    held, lifted, info = self._held()
-                    record.update(info)
-                    record["outcome"] = "held" if held is not None else NOT_BY_LUG if lifted else DROPPED
-                    if held is not None:  # hang it up: out of the scene, then open
-                        s.park(d, held.index)
-                        self.executor.run([Segment(s.arm_reference(d), self.motion.release_time, FINGER_OPEN,
-                                                   "release")], step)
-                    else:  # let go and back off before the next look
-                        q_up = segments[0].q
-                        self.executor.run([Segment(s.arm_reference(d), self.motion.release_time, FINGER_OPEN,
-                                                   "release"),
-                                           Segment(q_up, self.motion.move_time, FINGER_OPEN, "retract")], step)
-                    self.executor.settle(c.settle_time, step)
-            record["perception_s"] = perceive_s
+            held = self._attempt(best, view, record, frame, memory)
+            record["perception_s"] = seen["perception_s"]
             record["time_s"] = time.perf_counter() - t0 - (self._observer_s - observed0)
             trials.append(record)
             if held is not None:
@@ -343,6 +339,95 @@ class PickRunner:
             "time_per_trial_s": float(np.mean([t["time_s"] for t in trials])),
             "trial_log": trials,
         }, frames
+
+    def _perceive(self, q_look: np.ndarray, rng: np.random.Generator, memory: F.FailureMemory) -> dict:
+        """The trial's looks: the look pose, once re-centred where the chosen bag touches the image border, and
+        after a push (where no pinch fits for any bag) once more from the look pose."""
+        s, d, c = self.scene, self.data, self.cfg
+        step = self._step
+        looks, perceive_s, centred, pushes, estimate = 0, 0.0, False, [], None
+        q = q_look
+        while True:
+            self.executor.run([Segment(q, self.motion.move_time, FINGER_OPEN, "look")], step)
+            self.executor.settle(0.1, step)
+            looks += 1
+            view = look(s, d, self.renderer, rng.spawn(1)[0], self.realism)
+            t_perceive = time.perf_counter()
+            labels = self.perception(view)
+            perceive_s += time.perf_counter() - t_perceive
+            cands = self._candidates(view, labels, rng, memory)
+            best = cands[0] if cands else None
+            if best is not None:  # the grasp point where there is one (also with its lug cut by the border)
+                pts = ray_to_height(G.mask_points(best.target.mask), view.K, view.world_T_camera, 0.005)
+                estimate = best.point[:2] if best.point is not None else pts[:, :2].mean(axis=0)
+            if best is None or looks >= 2 + c.max_pushes:
+                break
+            if not centred and _touches_border(best.target.mask, c.border_px):
+                centred, q = True, self.planner.look(np.array([*estimate, 0.0]), c.centre_distance, np.pi / 2, 0.0)
+                if q is None:
+                    break
+                continue
+            if best.fits or not isinstance(best.result, G.GraspPoint) or len(pushes) >= c.max_pushes:
+                break
+            pushes.append(self._push(best))
+            q = q_look
+        return {"view": view, "labels": labels, "cands": cands, "best": best, "looks": looks,
+                "perception_s": perceive_s, "pushes": pushes, "estimate": estimate}
+
+    def _push(self, best: Candidate) -> dict:
+        """Slide the bag whose pinches are all blocked away from what blocks them (:func:`.fit.push_plan`)."""
+        c, result = self.cfg, best.result
+        blocking = best.verdict.blocking if best.verdict is not None else None
+        press, direction = F.push_plan(result.far_end, result.axis, blocking, c.fit)
+        info = P.push(self.planner, self.executor, press, direction, best.support_z, c.fit.push_distance,
+                      self.motion, c.pinch, self._step)
+        self.executor.settle(c.settle_time, self._step)
+        return {"pushed": False, "why": "out of reach"} if info is None else info
+
+    def _attempt(self, best: Candidate | None, view: View, record: dict, frame: Frame,
+                 memory: F.FailureMemory):
+        """The chosen pinch of ``best`` (the first that fits, else the least blocked), executed under force
+        control; fills ``record`` and ``frame``; the bag held at its lug, or None."""
+        s, d, c = self.scene, self.data, self.cfg
+        step = self._step
+        result = best.result if best is not None else G.NoGrasp(G.NO_BAG)
+        if isinstance(result, G.NoGrasp):
+            record["outcome"] = result.reason
+            return None
+        chosen = best.pinch or best.fallback
+        point = chosen.point
+        px = project(point[None], view.K, view.world_T_camera)[0]
+        tip = project((point + 0.03 * np.r_[chosen.closing, 0.0])[None], view.K, view.world_T_camera)[0]
+        frame.grasp_px, frame.closing_px = px, tip
+        target_bag, err = self._nearest_bag(best.point)
+        lug_before = s.lug_position(d, target_bag)
+        record.update(grasp_point=[float(v) for v in best.point], grasp_error_mm=err, target=target_bag.index,
+                      target_model=target_bag.name, pinch_point=[float(v) for v in point],
+                      height_error_mm=float(1000 * (best.point[2] - self.motion.fingertip_clearance
+                                                    - (lug_before[2] - LUG_HALF_THICKNESS))),
+                      yaw_deg=float(np.rad2deg(result.yaw)), blocked=best.blocked, whole=best.whole,
+                      fit=best.choice())
+        got = P.pinch(self.planner, self.executor, point, chosen.closing, best.support_z, self.motion, c.pinch, step)
+        if got is None:
+            record["outcome"] = UNREACHABLE
+            return None
+        info, q_above = got
+        record["descent"] = info
+        held, lifted, hold_info = (None, False, {}) if not info["object_detected"] else self._held()
+        record.update(hold_info)
+        record["outcome"] = ("held" if held is not None else NOT_BY_LUG if lifted
+                             else DROPPED if info["object_detected"]
+                             else P.LANDED_HIGH if info["landed_high"] else P.NOTHING_CAUGHT)
+        release = Segment(s.arm_reference(d), self.motion.release_time, FINGER_OPEN, "release")
+        if held is not None:  # hang it up: out of the scene, then open
+            s.park(d, held.index)
+            self.executor.run([release], step)
+        else:  # remember the failed pinch, let go and back off before the next look
+            memory.learn(chosen, hold_info.get("contacts"))
+            self.executor.run([release, Segment(q_above, self.motion.move_time, FINGER_OPEN, "retract")], step)
+            record["lug_moved_mm"] = float(1000 * np.linalg.norm(s.lug_position(d, target_bag) - lug_before))
+        self.executor.settle(c.settle_time, step)
+        return held
 
     def _nearest_bag(self, point: np.ndarray):
         s, d = self.scene, self.data

@@ -1,0 +1,276 @@
+"""Whether a pinch fits where the bag lies: both pads' footprints and the fingers' path checked against the
+sensor's depth, the candidate pinches a bag offers (turned about the vertical, further in along its lug), the
+choice among them, what a failed pinch teaches the next trial, and where to push a bag that offers none.
+
+Owns the geometry of the check only (pure numpy: a depth image, a label map and camera pose in, verdicts out).
+Must not step the physics, render or move the arm (:mod:`.pinch` executes what is chosen here).
+
+The height map. Every ``stride``-th pixel with a sensor return is back-projected (:func:`.perceive.back_project`)
+to a world point ``X``; its height in the support frame of the target is ``h = X_z - (a X_x + b X_y + c)`` with
+``(a, b, c)`` the target's support plane. A pixel without a return is put where its ray meets the support plane
+(:func:`.perceive.ray_to_height`) with ``h = 0``. The sensor sees through the clear bags (it returns the surface
+behind or nothing), so a pixel the perception gives to another object is also given that object's local
+height: the ``fill_quantile`` quantile of the heights of that object's returns within ``fill_radius`` of the
+region looked at (an object seen only through has no such returns and keeps its depth's height).
+
+The pinch frame. A pinch at ``g`` (the fingertips' point, world) closing along the unit horizontal ``n`` with
+``a = (n_y, -n_x)`` along the bag: a point's coordinates are ``u = (X - g) . n`` (across, the closing
+direction) and ``v = (X - g) . a`` (along the bag). With the fingers pre-opened to ``w`` between the pads' inner
+faces, each finger's footprint (pad and finger body, which reach equally low) is ``w/2 - sweep <= |u| <=
+w/2 + pad + finger`` (``sweep``: the pads close inwards to the lug's edge, ``lug_half_width``, so the strip they
+close through counts too) and ``|v| <= pad_half_width``, each grown by ``margin``. The target's own pixels are
+left out (the pads pass beside its lug; its welded rim is a thin film that folds under a pad).
+
+The rules. With ``h_lug`` the lug's underside in the support frame (the pinch height less the fingertips'
+clearance), a finger's footprint is *blocked* when at least ``max(min_points, min_share * N)`` of its ``N``
+points lie higher than ``h_lug + tolerance`` (a pad landing there stops above the lug's underside and closes
+over it, or pushes the lug's neighbour into it). The *path* is blocked when, in the palm's footprint
+(``|u| <= palm_half``, ``|v| <= palm_half_along``), points lie higher than ``h_lug + palm_height`` (the
+descent would hit the pile with the palm). A pinch fits when neither finger nor the path is blocked.
+
+The candidates of a bag (:func:`variants`): the straight pinch, then the approach turned about the vertical by
+``+-turns_deg`` (the closing direction ``n`` rotated about the vertical through the lug's centre: the pads still
+close on the lug's ends up to the tolerance of a 44 x 22 mm tab), then the pinch further in along the lug's
+strip (``g`` moved by ``insets`` towards the seal, the pads further onto the supported side of the lug), then
+both. The first that fits is the bag's pinch; :func:`rank` orders the bags (one that fits first, then a whole
+bag, then the smaller change of pinch, then the fewer pixels of other objects in the footprint).
+
+Memory (:class:`FailureMemory`): a pinch that failed (not held after the lift) is excluded for the pick's
+later trials: a candidate within ``exclude_distance`` and ``exclude_turn_deg`` of it is not tried again; where
+one pad slipped (only one pad touched the bag after the lift) the next pinch of that bag starts further in.
+
+No fit for any bag: :func:`push_plan` picks the bag whose best candidate is least blocked and a slide of
+``push_distance`` along ``d = (g - c_b) / |g - c_b|`` (``c_b`` the centroid of the blocking points: away from
+what blocks the pads), pressed on the bag at ``push_in`` from its lug end along its axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .perceive import back_project, ray_to_height
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """The gripper's footprint (pre-opened), the rules' tolerances, the candidates, the memory and the push."""
+
+    opening: float = 0.068
+    """Between the pads' inner faces as the fingers descend (the motion's pre-open set point), m."""
+    pad: float = 0.008
+    """Pad thickness across, m."""
+    finger: float = 0.012
+    """Finger body outside the pad, as low as the pad, m."""
+    pad_half_width: float = 0.011
+    """Half the pad's width along the bag (22 mm pads), m."""
+    lug_half_width: float = 0.022
+    """Half the widest lug across the bag (the pads close in to here), m."""
+    margin: float = 0.003
+    tolerance: float = 0.003
+    """Height above the lug's underside a footprint point may have (sensor noise, 1 mm quantisation), m."""
+    min_points: int = 6
+    min_share: float = 0.04
+    palm_half: float = 0.0625
+    palm_half_along: float = 0.02
+    palm_height: float = 0.075
+    """The palm's underside above the fingertips, m."""
+    stride: int = 2
+    fill_radius: float = 0.012
+    fill_quantile: float = 0.75
+    turns_deg: tuple[float, ...] = (12.0, -12.0, 24.0, -24.0)
+    insets: tuple[float, ...] = (0.003, 0.006)
+    """Further in along the lug than the perceived grasp point, m (the 22 mm pad stays on a 20-22 mm lug)."""
+    exclude_distance: float = 0.005
+    exclude_turn_deg: float = 8.0
+    push_distance: float = 0.04
+    push_in: float = 0.07
+    """Where the closed fingers press on the bag, from its lug end along its axis (its first chamber), m."""
+
+
+@dataclass
+class HeightMap:
+    """The view's points in the world (N x 3), their heights above the target's support plane, their
+    perceived instance ids (0: none) and whether the sensor returned them."""
+
+    xy: np.ndarray
+    h: np.ndarray
+    instance: np.ndarray
+    valid: np.ndarray
+
+
+def height_map(depth: np.ndarray, instance: np.ndarray, K: np.ndarray, T: np.ndarray, plane: np.ndarray,
+               stride: int = 2) -> HeightMap:
+    """Back-project every ``stride``-th pixel (see the module docstring)."""
+    rows, cols = np.mgrid[0:depth.shape[0]:stride, 0:depth.shape[1]:stride]
+    px = np.stack([cols.ravel(), rows.ravel()], axis=1).astype(float)
+    valid = depth[rows.ravel(), cols.ravel()] > 0
+    world = np.empty((len(px), 3))
+    world[valid] = back_project(px[valid], depth, K, T)
+    world[~valid] = ray_to_height(px[~valid], K, T, float(plane[2])) if (~valid).any() else world[~valid]
+    support = plane[0] * world[:, 0] + plane[1] * world[:, 1] + plane[2]
+    h = np.where(valid, world[:, 2] - support, 0.0)
+    return HeightMap(world[:, :2], h, instance[rows.ravel(), cols.ravel()].astype(np.int64), valid)
+
+
+@dataclass(frozen=True)
+class Pinch:
+    """One candidate pinch: fingertip point (world, 3), closing direction (2), and how it differs from the
+    perceived one (turn about the vertical, rad; inset further in along the lug, m)."""
+
+    point: np.ndarray
+    closing: np.ndarray
+    turn: float = 0.0
+    inset: float = 0.0
+
+    @property
+    def change(self) -> float:
+        """How far from the perceived pinch (1 = a 12 degree turn or a 3 mm inset)."""
+        return abs(np.rad2deg(self.turn)) / 12.0 + self.inset / 0.003
+
+
+@dataclass
+class Verdict:
+    """The check of one pinch: fits, and per finger / the palm how many points lie too high, and why not."""
+
+    fits: bool
+    high: tuple[int, int, int]
+    reason: str | None = None
+    blocking: np.ndarray | None = None
+    """The points (N x 2, world) that block it."""
+
+
+def _rotate(v: np.ndarray, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, cfg: FitConfig = FitConfig()
+          ) -> Verdict:
+    """Both fingers' footprints and the palm's path against the height map (rules: the module docstring);
+    ``lug_under``: the lug's underside in the support frame."""
+    n = pinch.closing / np.linalg.norm(pinch.closing)
+    a = np.array([n[1], -n[0]])
+    d = hm.xy - pinch.point[:2]
+    u, v = d @ n, d @ a
+    near = (np.abs(u) < cfg.palm_half + cfg.margin + cfg.fill_radius) & (np.abs(v) < cfg.palm_half_along + 0.02)
+    other = near & (hm.instance != target_instance)
+    inner = cfg.lug_half_width - cfg.margin
+    outer = cfg.opening / 2 + cfg.pad + cfg.finger + cfg.margin
+    along = cfg.pad_half_width + cfg.margin
+    high, blocking = [], []
+    for side in (-1.0, 1.0):
+        us = side * u
+        core = other & (us >= inner) & (us <= outer) & (np.abs(v) <= along)
+        grown = other & (us >= inner - cfg.fill_radius) & (us <= outer + cfg.fill_radius) & (
+            np.abs(v) <= along + cfg.fill_radius)
+        h = _filled(hm, core, grown, cfg)
+        too = h > lug_under + cfg.tolerance
+        need = max(cfg.min_points, int(np.ceil(cfg.min_share * core.sum())))
+        high.append(int(too.sum()))
+        if too.sum() >= need:
+            blocking.append(hm.xy[core][too])
+    palm = near & (hm.instance != target_instance) & (np.abs(u) <= cfg.palm_half + cfg.margin) & (
+        np.abs(v) <= cfg.palm_half_along + cfg.margin) & hm.valid
+    palm_high = int((hm.h[palm] > lug_under + cfg.palm_height).sum())
+    high.append(palm_high)
+    reason = None
+    if blocking:
+        reason = "pad on another object"
+    elif palm_high >= cfg.min_points:
+        reason = "descent hits the pile"
+        blocking.append(hm.xy[palm][hm.h[palm] > lug_under + cfg.palm_height])
+    pts = np.concatenate(blocking) if blocking else None
+    return Verdict(reason is None, (high[0], high[1], high[2]), reason, pts)
+
+
+def _filled(hm: HeightMap, core: np.ndarray, grown: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """Heights of the ``core`` points, each object's pixels raised to that object's local height (the
+    quantile of its returns in ``grown``): what a see-through return hides."""
+    h = np.where(hm.valid[core], hm.h[core], 0.0)
+    ids = hm.instance[core]
+    for i in np.unique(ids[ids > 0]):
+        returns = hm.h[grown & hm.valid & (hm.instance == i)]
+        if len(returns) >= 5:
+            h = np.where(ids == i, np.maximum(h, np.quantile(returns, cfg.fill_quantile)), h)
+    return h
+
+
+def variants(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, cfg: FitConfig = FitConfig(),
+             first_inset: float = 0.0) -> list[Pinch]:
+    """The candidates of one bag, in the order they are tried (module docstring); ``axis`` points from the
+    seal to the lug, ``first_inset``: start this much further in (after a pad slipped)."""
+    out = []
+    lug_axis = np.asarray(axis, float)[:2] / np.linalg.norm(axis[:2])
+    for inset in (0.0, *cfg.insets):
+        inset = inset + first_inset
+        g = np.r_[point[:2] - inset * lug_axis, point[2]]
+        for turn in (0.0, *np.deg2rad(cfg.turns_deg)):
+            out.append(Pinch(g, _rotate(np.asarray(closing, float)[:2], turn), float(turn), float(inset)))
+    out.sort(key=lambda p: p.change)
+    return out
+
+
+@dataclass
+class FailureMemory:
+    """The pinches that failed in this pick, and which bags slipped out of one pad."""
+
+    failed: list[Pinch] = field(default_factory=list)
+    slipped_near: list[np.ndarray] = field(default_factory=list)
+
+    def excluded(self, pinch: Pinch, cfg: FitConfig = FitConfig()) -> bool:
+        for f in self.failed:
+            turn = abs(np.arctan2(f.closing[0] * pinch.closing[1] - f.closing[1] * pinch.closing[0],
+                                  float(f.closing @ pinch.closing)))
+            turn = min(turn, np.pi - turn)  # a half turn is the same pinch
+            if np.linalg.norm(f.point[:2] - pinch.point[:2]) < cfg.exclude_distance and \
+                    np.rad2deg(turn) < cfg.exclude_turn_deg:
+                return True
+        return False
+
+    def first_inset(self, point: np.ndarray, cfg: FitConfig = FitConfig()) -> float:
+        """Further in for a bag whose lug slipped out of a pad near ``point``."""
+        near = any(np.linalg.norm(p[:2] - point[:2]) < 0.03 for p in self.slipped_near)
+        return cfg.insets[0] if near else 0.0
+
+    def learn(self, pinch: Pinch, contacts: list[bool] | None) -> None:
+        self.failed.append(pinch)
+        if contacts is not None and sum(bool(c) for c in contacts) == 1:
+            self.slipped_near.append(pinch.point)
+
+
+def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightMap, target_instance: int,
+           lug_under: float, memory: FailureMemory, cfg: FitConfig = FitConfig()
+           ) -> tuple[Pinch | None, Verdict, int, Pinch]:
+    """The bag's first candidate that fits and was not excluded (or None), the verdict of the one returned
+    (the straight one's where none fits), how many were checked, and the least blocked candidate."""
+    first = memory.first_inset(point, cfg)
+    tried, best, best_v, straight_v = 0, None, None, None
+    for p in variants(point, closing, axis, cfg, first):
+        if memory.excluded(p, cfg):
+            continue
+        tried += 1
+        v = check(p, hm, target_instance, lug_under, cfg)
+        straight_v = v if straight_v is None else straight_v
+        if v.fits:
+            return p, v, tried, p
+        score = sum(v.high)
+        if best is None or score < best[0]:
+            best, best_v = (score, p), v
+    fallback = best[1] if best else Pinch(np.asarray(point, float), np.asarray(closing, float))
+    return None, straight_v or Verdict(False, (0, 0, 0), "every pinch excluded"), tried, fallback
+
+
+def push_plan(point: np.ndarray, axis: np.ndarray, blocking: np.ndarray | None, cfg: FitConfig = FitConfig()
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(where the closed fingers press: world x, y; the unit slide direction) for a bag whose pinch at
+    ``point`` (lug) is blocked by ``blocking`` points; with none known, the slide goes along the bag's axis
+    away from its lug (towards the seal: off whatever the lug overhangs)."""
+    a = np.asarray(axis, float)[:2] / np.linalg.norm(axis[:2])
+    press = point[:2] - cfg.push_in * a
+    if blocking is not None and len(blocking):
+        d = point[:2] - blocking.mean(axis=0)
+        if np.linalg.norm(d) > 1e-3:
+            return press, d / np.linalg.norm(d)
+    return press, -a
