@@ -308,9 +308,9 @@ def evaluate(config: EvaluateConfig) -> dict:
     """Score, write results.json / counts.json / results.md / the pictures; returns the results dict."""
     sets, root, predictions = _check(config)
     if config.official:
-        from .official import _toolkit
+        from .official import load_toolkit
 
-        _toolkit()  # one line before anything is written when the toolkit is not installed
+        load_toolkit()  # one line before anything is written when the toolkit is not installed
     net = None
     if config.checkpoint is not None:
         from . import checkpoint

@@ -19,7 +19,9 @@ by side. For each test set:
 Per class the toolkit's PartPQ is ``iou / (tp + fp/2 + fn/2)`` of its own counts (a class it never saw is left
 out, as ours is None); its total is ``pq_average``'s mean over the classes seen. The toolkit refuses to import
 on Python >= 3.10 (it reads "3.11"[:3] as 3.1 < 3.7): its import sees ``platform.python_version`` as 3.9.0, put
-back afterwards. Owns running the toolkit only; its results go to ``EVAL/official.json`` and ``official.md``.
+back afterwards (:func:`load_toolkit`). Owns running the toolkit, for ``evaluate --official`` (results in
+``EVAL/official.json`` and ``official.md``) and for ``tools/toolkit_partpq.py`` (one set, one predictions folder),
+which calls :func:`spec_folder`, :func:`run_toolkit`, :func:`class_partpq` and :func:`toolkit_means`.
 """
 
 from __future__ import annotations
@@ -31,14 +33,18 @@ import platform
 import tempfile
 from pathlib import Path
 
+import numpy as np
+from PIL import Image
+
 from monitorgen.errors import MonitorgenError
 from monitorgen.formats import panoptic_parts as pp
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import Taxonomy
 
 
-def _toolkit():
-    """The toolkit's evaluation modules (``evaluation_PartPQ``, ``eval_PartPQ``, ``PartPQEvalSpec``)."""
+def load_toolkit():
+    """The toolkit's evaluation modules (``evaluation_PartPQ``, ``eval_PartPQ``, ``PartPQEvalSpec``); one
+    line (MonitorgenError) when it is not installed."""
     real = platform.python_version
     platform.python_version = lambda: "3.9.0"
     try:
@@ -46,7 +52,7 @@ def _toolkit():
         from panoptic_parts.specs.eval_spec import PartPQEvalSpec
         from panoptic_parts.utils import evaluation_PartPQ
     except ImportError:
-        raise MonitorgenError("--official needs the Panoptic Parts toolkit: pip install 'monitorgen[test]' "
+        raise MonitorgenError("the Panoptic Parts toolkit is not installed: pip install 'monitorgen[test]' "
                               "(panoptic-parts==2.0rc6, scikit-learn)") from None
     finally:
         platform.python_version = real
@@ -63,10 +69,12 @@ def spec_folder(folder: Path, taxonomy: Taxonomy, work: Path) -> tuple[Path, boo
     return work, True
 
 
-def toolkit_partpq(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, LabelMap],
-                   predictions: dict[str, LabelMap]) -> dict[str, float | None]:
-    """The toolkit's PartPQ (percent) per class name and ``total`` for label maps keyed by image name."""
-    ev, script, PartPQEvalSpec = _toolkit()
+def run_toolkit(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, LabelMap],
+                predictions: dict[str, LabelMap]):
+    """The toolkit's summed statistics (``PQStat``) and its eval spec for label maps keyed by image name,
+    with the spec files read from folder ``specs`` (:func:`spec_folder`); the third value is the image count."""
+    ev, script, PartPQEvalSpec = load_toolkit()
+    specs = Path(specs).resolve()
     with tempfile.TemporaryDirectory(prefix="official_partpq_") as tmp:
         paths = pp.write_toolkit_inputs(tmp, taxonomy, ground_truth, predictions)
         cwd = os.getcwd()
@@ -82,30 +90,54 @@ def toolkit_partpq(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, Labe
                     stat = _single_core(ev, pairs, script.pred_reader_fn, spec)
         finally:
             os.chdir(cwd)
-    cats = spec.cat_definition["cat_def"]
+    return stat, spec, len(pairs)
+
+
+def class_partpq(stat, spec, taxonomy: Taxonomy) -> dict[str, float | None]:
+    """The toolkit's PartPQ (percent) per class name, ``iou / (tp + fp/2 + fn/2)`` of its counts; None for a
+    class it never saw (neither predicted nor in the ground truth)."""
     out: dict[str, float | None] = {}
-    seen = []
-    for k, cat in enumerate(cats):
+    for k, cat in enumerate(spec.cat_definition["cat_def"]):
         c = stat.pq_per_cat[k]
         name = taxonomy.semantic_classes[cat["sem_cls"][0]]
-        if c.tp + c.fp + c.fn == 0:
-            out[name] = None
-            continue
-        out[name] = 100.0 * c.iou / (c.tp + 0.5 * c.fp + 0.5 * c.fn)
-        seen.append(out[name])
-    out = {n: out.get(n) for n in taxonomy.semantic_classes[1:]}
+        out[name] = None if c.tp + c.fp + c.fn == 0 else 100.0 * c.iou / (c.tp + 0.5 * c.fp + 0.5 * c.fn)
+    return {n: out.get(n) for n in taxonomy.semantic_classes[1:]}
+
+
+def toolkit_means(stat, spec) -> dict[str, float | None]:
+    """The toolkit's means (percent): ``PartPQ`` over the classes seen, ``PartPQ_parts`` and ``PartPQ_noparts``
+    over those seen with and without parts. ``pq_average`` divides by each group's count, so where a group is
+    empty the same means are taken here and the empty group's is None."""
     try:
-        out["total"] = 100.0 * stat.pq_average(spec.cat_definition)[0][0]["PartPQ"]
-    except ZeroDivisionError:  # pq_average divides by the count of classes with (and without) parts seen
-        out["total"] = sum(seen) / len(seen) if seen else None
+        (total, parts, noparts), _ = stat.pq_average(spec.cat_definition)
+        return {"PartPQ": 100.0 * total["PartPQ"], "PartPQ_parts": 100.0 * parts["PartPQ_parts"],
+                "PartPQ_noparts": 100.0 * noparts["PartPQ_noparts"]}
+    except ZeroDivisionError:
+        pass
+    seen = []  # (has parts, PartPQ) of each class the toolkit saw
+    for k, cat in enumerate(spec.cat_definition["cat_def"]):
+        c = stat.pq_per_cat[k]
+        if c.tp + c.fp + c.fn:
+            seen.append((len(cat["parts_cls"]) > 1, c.iou / (c.tp + 0.5 * c.fp + 0.5 * c.fn)))
+
+    def mean(scores: list[float]) -> float | None:
+        return 100.0 * sum(scores) / len(scores) if scores else None
+
+    return {"PartPQ": mean([q for _, q in seen]), "PartPQ_parts": mean([q for p, q in seen if p]),
+            "PartPQ_noparts": mean([q for p, q in seen if not p])}
+
+
+def toolkit_partpq(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, LabelMap],
+                   predictions: dict[str, LabelMap]) -> dict[str, float | None]:
+    """The toolkit's PartPQ (percent) per class name and ``total`` for label maps keyed by image name."""
+    stat, spec, _ = run_toolkit(taxonomy, specs, ground_truth, predictions)
+    out = class_partpq(stat, spec, taxonomy)
+    out["total"] = toolkit_means(stat, spec)["PartPQ"]
     return out
 
 
 def _single_core(ev, pairs, pred_reader_fn, spec):
     """``evaluation_PartPQ.evaluate_single_core``'s loop, step by step, for fewer than 5 images."""
-    import numpy as np
-    from PIL import Image
-
     total = ev.PQStat()
     cat_definition = spec.cat_definition
     for gt_file, pred_file in pairs:

@@ -314,3 +314,5 @@ def test_the_toolkit_scores_auto_labels_as_model_partpq_does(tiny_capture, tiny_
         assert theirs["classes"][c] == pytest.approx(mine[c], abs=0.1), c
     assert any(theirs["classes"][c] < 100 for c in scored)  # auto-labels are not the exact ones
     assert tool.main([str(exact), str(tmp_path / "nowhere")]) == 2  # a missing prediction: one line
+    assert tool.main([str(exact), str(tiny_dataset), "--json", str(tmp_path / "toolkit.json")]) == 0
+    assert read_json(tmp_path / "toolkit.json") == theirs
