@@ -110,13 +110,9 @@ def encode_labels(labels: L.LabelMap, where: str | Path) -> bytes:
     return encode_image(labels.encode())
 
 
-def segment_id(semantic: int, instance: int) -> int:
-    """COCO panoptic segment id of a (class, instance): ``1000 * class + instance`` (0 is void)."""
-    return 1000 * semantic + instance
-
-
 def panoptic_png(labels: L.LabelMap) -> tuple[np.ndarray, list[dict]]:
-    """The COCO panoptic PNG (RGB, id = R + 256 G + 256^2 B) and its ``segments_info``."""
+    """The COCO panoptic PNG (RGB, id = R + 256 G + 256^2 B) and its ``segments_info``; a segment's id is
+    ``1000 * class + instance`` (0: void)."""
     ids = np.where(labels.semantic > 0, 1000 * labels.semantic.astype(np.int64) + labels.instance, 0)
     rgb = np.stack([ids % 256, (ids // 256) % 256, ids // 65536], axis=-1).astype(np.uint8)
     info = []

@@ -359,18 +359,6 @@ def largest_region(mask: np.ndarray) -> np.ndarray:
     return comp == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
 
 
-def most_opaque_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: np.ndarray,
-                       min_area: int = 0, reach: int = 3, key: np.ndarray | None = None,
-                       key_min_pixels: int = 0, anchor: np.ndarray | None = None,
-                       key_min_fraction: float = 0.0) -> np.ndarray:
-    """Among the regions of ``candidates`` that reach the outline of ``object_mask`` (and hold at least
-    ``key_min_pixels`` of the ``key`` colour when given; with no such region, those overlapping
-    ``anchor``), the one of highest mean opacity; none when no region qualifies (the seal is out of
-    frame). :func:`select_region` with ``select="most_opaque", outline="touches"``."""
-    return select_region(candidates, alpha, object_mask, "most_opaque", "touches", min_area, reach, key,
-                         key_min_pixels, key_min_fraction, near=anchor)
-
-
 def select_region(candidates: np.ndarray, alpha: np.ndarray, object_mask: np.ndarray, select: str = "largest",
                   outline: str = "any", min_area: int = 0, reach: int = 3, key: np.ndarray | None = None,
                   key_min_pixels: int = 0, key_min_fraction: float = 0.0, near: np.ndarray | None = None,
