@@ -3,7 +3,7 @@
 Figures: parameters per part; median inference ms per image for the full part-panoptic output (M_P fusion,
 label maps at input size) against the backbone-alone forward measured in the same run, with channels_last
 on and off, and with the frozen backbone BN folded into the convs; the fusion's share with every detection let through (the worst case); a training step (batch 2,
-forward + backward + AdamW). Goals (issue 4): <= 8 M parameters, >= 5 Hz (<= 200 ms) for the full output.
+forward + backward + AdamW). Goals: <= 8 M parameters, >= 5 Hz (<= 200 ms) for the full output.
 Weights are the default ones (ImageNet Lite0 backbone, untrained heads): speed does not depend on them,
 except through how many detections reach the fusion, hence the worst-case row.
 """

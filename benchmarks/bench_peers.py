@@ -16,7 +16,7 @@ one after the other, so load drift hits all alike, and each ratio is the median 
   head); fewer rounds, it takes seconds.
 
 The peers need the ``bench`` extra (``make bench`` installs it; see pyproject.toml); without it their rows are
-absent and the line says how to install them. Goals (issue 17): efficientpps / yolo11n_seg <= 1.0 and
+absent and the line says how to install them. Goals: efficientpps / yolo11n_seg <= 1.0 and
 efficientpps / backbone <= 1.5.
 """
 

@@ -1,4 +1,4 @@
-"""The label goals on every capture: a sweep of fresh captures at several sizes (issue 18).
+"""The label goals on every capture: a sweep of fresh captures at several sizes.
 
     python -m benchmarks.label_sweep ROOT [--sizes 320 480 640] [--seeds 100 ... 107] [--poses 6]
         [--extra CAPTURE ...] [--mask-arg=--parts=FILE ...]

@@ -117,7 +117,7 @@ class PoseRenderer:
         pool = self.object_set.train_pool()
         th, tw = cfg.scene.texture_size
         self.textures = texture_source(cfg.texture_dir, max(th, tw))
-        if cfg.cell == "tabletop":  # issue 7's tabletop cell (monitorgen.scene.surfaces): a real table, no monitor
+        if cfg.cell == "tabletop":  # the tabletop cell (monitorgen.scene.surfaces): a real table, no monitor
             from .scene.surfaces import build_tabletop_scene
 
             self.scene = build_tabletop_scene(pool, image_size=cfg.size,

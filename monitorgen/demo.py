@@ -40,9 +40,9 @@ DEMO_TEST_SIZE = 256
 DEMO_PICTURES = 2
 DEMO_THREADS = 1
 """torch threads of the demo's training: one. Its steps (256 px, batch 2) are small ops that a second OpenMP
-thread spin-waits on: 2 threads took 505 CPU-s for 299 s of training on a fresh 2-core clone (issue 17), where one
-thread's whole demo is ~231 CPU-s; interleaved steps here: 1 thread 3.2 s and 1.5 CPU-s a step, 2 threads 16.8 s
-and 7.8 CPU-s (load 5.7, out/h4/demo_threads.py)."""
+thread spin-waits on: 2 threads took 505 CPU-s for 299 s of training on a fresh 2-core clone, where one
+thread's whole demo is ~231 CPU-s; steps timed interleaved on a loaded 2-core machine: 1 thread 3.2 s and
+1.5 CPU-s a step, 2 threads 16.8 s and 7.8 CPU-s."""
 
 
 def demo_capture(out: Path, poses: int = DEMO_POSES, textures: int = DEMO_TEXTURES, size: int = DEMO_SIZE,

@@ -50,7 +50,7 @@ def test_void_is_ignored_by_both_heads_and_padding_propagates_to_parts():
     assert s.tolist() == [[0, 1, 2, IGNORE_INDEX]] and p.tolist() == [[0, 0, 1, IGNORE_INDEX]]
 
 
-# --- the part loss's seal terms (issue 19) --------------------------------------------------------------
+# --- the part loss's seal terms -----------------------------------------------------------------------
 
 
 

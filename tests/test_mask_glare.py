@@ -1,4 +1,4 @@
-"""Glare past the blue frame's clip is screen light, never an object (issue 18).
+"""Glare past the blue frame's clip is screen light, never an object.
 
 A real MuJoCo render: seed 45's pose 2 (160 px, camera realism on) holds a strong glare spot in the screen's
 corner beside a clear pouch (medical_bag). The blue frame's blue channel is at its clip there, so the pair

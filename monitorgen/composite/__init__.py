@@ -1,5 +1,5 @@
 """Composites from the monitor's own mattes: labelled objects laid, with their exact opacity, over other
-capture frames and over each other (issue 19). ``monitorgen composite DATASET --out DATASET2``.
+capture frames and over each other. ``monitorgen composite DATASET --out DATASET2``.
 
 Each auto-labelled pose gives, per pixel, the opacity ``a`` (the dataset's matte, from the blue/black pair)
 and the black frame ``I_K = a F + (1 - a) K``, with ``K`` the black screen's own light (its true level, not

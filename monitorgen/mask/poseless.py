@@ -1,4 +1,4 @@
-"""Labels without measured object poses: the objects' boxes from their own outlines (issue 18).
+"""Labels without measured object poses: the objects' boxes from their own outlines.
 
 Owns :func:`outline_objects_as_placed` (a pose's objects as :class:`~monitorgen.mask.pipeline.PlacedObject`
 boxes found from the blue/black pair alone) and :func:`mask_pose_without_poses` (the pipeline run on

@@ -14,8 +14,8 @@ same view over a blue screen ``S_blue`` and a black one ``S_black`` and subtract
 
     I_blue - I_black = (1 - a) (S_blue - S_black)   =>   a = 1 - (I_blue - I_black)_B / (S_blue - S_black)_B
 
-with ``(S_blue - S_black)_B`` = 255 on an ideal monitor (the issue's formula) or estimated from the screen's
-own background pixels on a real one (brightness gradient, exposure).
+with ``(S_blue - S_black)_B`` = 255 on an ideal monitor, or estimated from the screen's own background pixels
+on a real one (brightness gradient, exposure).
 """
 
 from __future__ import annotations
