@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import monitorgen  # noqa: F401  (MUJOCO_GL before mujoco)
+from benchmarks.results import write_results
 
 POSES = int(os.environ.get("BENCH_CAPTURE_POSES", "6"))
 SIZE = int(os.environ.get("BENCH_CAPTURE_SIZE", "480"))
@@ -132,10 +133,7 @@ def main() -> None:
               f"x{o / t:.2f} (includes the workers' start-up, about 1 s)")
         results.update(capture_workers2_speedup=o / t, capture_poses=POSES, capture_size=SIZE,
                        load_average_1min=os.getloadavg()[0])
-        out = os.environ.get("BENCH_RESULTS")
-        if out:
-            Path(out).mkdir(parents=True, exist_ok=True)
-            (Path(out) / "capture.json").write_text(json.dumps(results, indent=1) + "\n")
+        write_results("capture", results)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from benchmarks.results import write_results
 from benchmarks.timing import median_seconds
 
 SIZE = 480
@@ -120,10 +121,7 @@ def main() -> None:
     results.update(onnx_rows())
     results["profile_ms_480"] = profile_rows()
     results["load_average_1min"] = os.getloadavg()[0]
-    out = os.environ.get("BENCH_RESULTS")
-    if out:
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "model.json").write_text(json.dumps(results, indent=1) + "\n")
+    write_results("model", results)
 
 
 def _run_child(name: str) -> dict:

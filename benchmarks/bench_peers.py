@@ -22,13 +22,14 @@ efficientpps / backbone <= 1.5.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from benchmarks.results import write_results
 
 SIZE = 480
 THREADS = int(os.environ.get("BENCH_PEERS_THREADS", "2"))
@@ -139,10 +140,7 @@ def main() -> None:
         v = results[key]
         print(f"  {key:30s} {'-' if v is None else f'{v:.2f}'}")
     print(f"  ({detections} detections at default thresholds; {fused} instances fused in the all-fused case)")
-    out = os.environ.get("BENCH_RESULTS")
-    if out:
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "peers.json").write_text(json.dumps(results, indent=1) + "\n")
+    write_results("peers", results)
 
 
 if __name__ == "__main__":

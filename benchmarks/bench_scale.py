@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.results import write_results
+
 LADDER = tuple(int(n) for n in os.environ.get("BENCH_SCALE_POSES", "10,30,100").split(","))
 SIZE = int(os.environ.get("BENCH_SCALE_SIZE", "96"))
 TEXTURES = 1
@@ -143,10 +145,7 @@ def main() -> None:
           f"x{s['capture_cpu_ratio_last_vs_first']:.2f}, mask x{s['mask_cpu_ratio_last_vs_first']:.2f} (flat = 1); "
           f"peak RSS growth capture "
           f"{s['capture_rss_growth_mb']:+.0f} MB, mask {s['mask_rss_growth_mb']:+.0f} MB")
-    results = os.environ.get("BENCH_RESULTS")
-    if results:
-        Path(results).mkdir(parents=True, exist_ok=True)
-        (Path(results) / "scale.json").write_text(json.dumps(s, indent=1) + "\n")
+    write_results("scale", s)
 
 
 if __name__ == "__main__":

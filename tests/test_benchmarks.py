@@ -6,6 +6,7 @@ import math
 import benchmarks.__main__ as bench_main
 from benchmarks.bench_mask import time_captures
 from benchmarks.bench_peers import ratio, rounds
+from benchmarks.results import write_results
 
 
 def test_ratio_is_the_median_of_per_round_ratios_and_none_without_a_peer():
@@ -34,6 +35,16 @@ def test_bench_json_carries_the_peer_and_floor_ratios_with_their_goals(tmp_path,
     lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.strip()}
     assert lines["full_vs_yolo11n_seg"].endswith("met") and lines["full_vs_backbone"].endswith("MISSED")
     assert lines["mask_vs_read_floor"].endswith("met") and lines["capture_vs_bare_render"].endswith("MISSED")
+
+
+def test_a_modules_results_reach_bench_json_through_bench_results(tmp_path, monkeypatch):
+    monkeypatch.delenv("BENCH_RESULTS", raising=False)
+    assert write_results("peers", {"full_vs_backbone": 1.2}) is None  # run alone: it only prints
+    monkeypatch.setenv("BENCH_RESULTS", str(tmp_path / "bench"))
+    assert write_results("peers", {"full_vs_backbone": 1.2}) == tmp_path / "bench" / "peers.json"
+    assert json.loads((tmp_path / "bench" / "peers.json").read_text()) == {"full_vs_backbone": 1.2}
+    bench = bench_main.collect(tmp_path / "bench", {"cpus": 2, "load_average_start": [1.0, 1.0, 1.0]})
+    assert bench["figures"]["full_vs_backbone"] == 1.2
 
 
 def test_mask_floor_is_timed_per_pose_on_a_real_capture(tmp_path):
