@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import ast
 import json
-import platform
 import shutil
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -16,6 +14,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from model.official import load_toolkit
 from monitorgen.cli import main
 from monitorgen.errors import MonitorgenError
 from monitorgen.formats import dataset as D
@@ -36,14 +35,9 @@ RENAMED = Taxonomy(("table",), ("pouch", "medical_bag", "bottle"), (("pouch", ("
 """The default taxonomy's ids under other names: labels must be byte-equal, every name must follow the file."""
 
 
-def _toolkit(monkeypatch):
-    # panoptic_parts 2.0rc6 refuses to import on Python >= 3.10: it reads "3.11"[:3] as the float 3.1 < 3.7.
-    monkeypatch.setattr(platform, "python_version", lambda: "3.9.0")
-    for name in [m for m in sys.modules if m.startswith("panoptic_parts")]:
-        monkeypatch.delitem(sys.modules, name)
-    from panoptic_parts.specs.dataset_spec import DatasetSpec
-    from panoptic_parts.specs.eval_spec import PartPQEvalSpec
-    from panoptic_parts.utils import evaluation_PartPQ as ev
+def _toolkit():
+    ev, _, PartPQEvalSpec = load_toolkit()  # imports the toolkit under model.official's Python-version patch
+    from panoptic_parts.specs.dataset_spec import DatasetSpec  # already imported by load_toolkit (eval_spec's)
 
     return SimpleNamespace(DatasetSpec=DatasetSpec, PartPQEvalSpec=PartPQEvalSpec, ev=ev)
 
@@ -53,7 +47,7 @@ def _toolkit(monkeypatch):
 
 @pytest.mark.parametrize("tax", [default_taxonomy(), CLINIC, Taxonomy(("table",), ("a", "b"))], ids=lambda t: t.name or "no_parts")
 def test_the_toolkits_spec_classes_load_our_yaml_as_written(tax, tmp_path, monkeypatch):
-    tk = _toolkit(monkeypatch)
+    tk = _toolkit()
     assert PP.write_specs(tmp_path, tax) == {"dataset": PP.DATASET_SPEC, "eval": PP.EVAL_SPEC}
     monkeypatch.chdir(tmp_path)  # dataset_spec_path is relative to the working directory, as the toolkit's own
     espec = tk.PartPQEvalSpec(PP.EVAL_SPEC)
@@ -95,7 +89,7 @@ def test_the_toolkits_partpq_scores_our_labels_with_our_spec(tmp_path, monkeypat
     :func:`write_toolkit_inputs` (ground-truth uids, predictions in per-class pids), from our written spec: the same labels
     score 100; a prediction whose vial parts (global ids 4, 5: per-class pids 1, 2) are swapped loses exactly
     the vial's part IoU."""
-    tk = _toolkit(monkeypatch)
+    tk = _toolkit()
     PP.write_specs(tmp_path, CLINIC)
     monkeypatch.chdir(tmp_path)
     espec = tk.PartPQEvalSpec(PP.EVAL_SPEC)

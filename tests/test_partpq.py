@@ -1,12 +1,11 @@
 """PartPQ / PQ on hand-computed cases, and agreement with the Panoptic Parts toolkit's own evaluator."""
 
-import platform
-import sys
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from model.official import load_toolkit
 from model.partpq import PartPQ
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import VOID, default_taxonomy
@@ -231,16 +230,6 @@ def random_pair(rng, h=48, w=64):
     return LabelMap(ps, pi, pp), LabelMap(gs, gi, gp)
 
 
-def _toolkit(monkeypatch):
-    # panoptic_parts 2.0rc6 refuses to import on Python >= 3.10: it reads "3.11"[:3] as the float 3.1 < 3.7.
-    monkeypatch.setattr(platform, "python_version", lambda: "3.9.0")
-    for name in [m for m in sys.modules if m.startswith("panoptic_parts")]:
-        monkeypatch.delitem(sys.modules, name)
-    from panoptic_parts.utils import evaluation_PartPQ as ev
-
-    return ev
-
-
 def toolkit_counts(ev, pairs, with_parts):
     """Run the toolkit's per-image steps (as its evaluate_single_core does) on our pairs; per-class counts."""
     parts = [1, 2, 3] if with_parts else [1]
@@ -262,8 +251,8 @@ def toolkit_counts(ev, pairs, with_parts):
     return {name: total[k] for k, name in enumerate(CLASSES)}
 
 
-def test_agrees_with_the_panoptic_parts_toolkit_on_random_pairs(monkeypatch):
-    ev = _toolkit(monkeypatch)
+def test_agrees_with_the_panoptic_parts_toolkit_on_random_pairs():
+    ev = load_toolkit()[0]  # the toolkit, under model.official's Python-version patch
     rng = np.random.default_rng(7)
     pairs = [random_pair(rng) for _ in range(24)]
     ours = PartPQ(T)
