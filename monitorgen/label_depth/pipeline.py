@@ -35,7 +35,7 @@ from .. import labels as L
 from ..errors import MonitorgenError
 from ..formats import dataset as D
 from ..formats.manifest import manifest_taxonomy, read_manifest, too_many_instances
-from ..geometry import project
+from ..geometry import project, unit_quat_matrix
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps as S
 from .pointcloud import from_depth
@@ -218,11 +218,7 @@ def _footprints(placed: list[dict], K: np.ndarray, world_T_camera: np.ndarray, s
 
 def _object_frame(rec: dict, points: np.ndarray) -> np.ndarray:
     """World points in a placed object's frame (origin at its position, x along its length)."""
-    w, x, y, z = np.asarray(rec["quat_wxyz"], float) / np.linalg.norm(rec["quat_wxyz"])
-    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    return (points - np.asarray(rec["position"], float)) @ rot
+    return (points - np.asarray(rec["position"], float)) @ unit_quat_matrix(rec["quat_wxyz"])
 
 
 def label_parts(colours: np.ndarray, points: np.ndarray, placed: dict, rules: tuple[PartRule, ...],
