@@ -18,8 +18,9 @@ The pinch frame. A pinch at ``g`` (the fingertips' point, world) closing along t
 direction) and ``v = (X - g) . a`` (along the bag). With the fingers pre-opened to ``w`` between the pads' inner
 faces, each finger's footprint (pad and finger body, which reach equally low) is ``w/2 - sweep <= |u| <=
 w/2 + pad + finger`` (``sweep``: the pads close inwards to the lug's edge, ``lug_half_width``, so the strip they
-close through counts too) and ``|v| <= pad_half_width``, each grown by ``margin``. The target's own pixels are
-left out (the pads pass beside its lug; its welded rim is a thin film that folds under a pad).
+close through counts too) and ``|v| <= pad_half_width``, each grown by ``margin``. The target's own points count
+only above its lug's top (``h_lug + lug_thickness``: a tilted lug's high side, its chamber; the pads pass
+beside its lug, and its welded rim is a thin film that folds under a pad), and are not filled.
 
 The rules. With ``h_lug`` the lug's underside in the support frame (the pinch height less the fingertips'
 clearance), a finger's footprint is *blocked* when at least ``max(min_points, min_share * N)`` of its ``N``
@@ -67,11 +68,15 @@ class FitConfig:
     """Half the pad's width along the bag (22 mm pads), m."""
     lug_half_width: float = 0.022
     """Half the widest lug across the bag (the pads close in to here), m."""
-    margin: float = 0.003
+    lug_thickness: float = 0.006
+    margin: float = 0.004
+    """Every footprint grown by this (the arm's tracking, the depth's edges), m."""
     tolerance: float = 0.003
     """Height above the lug's underside a footprint point may have (sensor noise, 1 mm quantisation), m."""
-    min_points: int = 6
-    min_share: float = 0.04
+    min_points: int = 3
+    min_share: float = 0.02
+    """A footprint is blocked by at least this many (and this share) of its points too high: fewer are taken
+    for the sensor's flying pixels."""
     palm_half: float = 0.0625
     palm_half_along: float = 0.02
     palm_height: float = 0.075
@@ -79,7 +84,10 @@ class FitConfig:
     stride: int = 2
     fill_radius: float = 0.012
     fill_quantile: float = 0.75
-    turns_deg: tuple[float, ...] = (12.0, -12.0, 24.0, -24.0)
+    own_reach: float = 0.027
+    """How far in from the bag's far end the fingers may reach along its axis: the first chamber (18 mm tall,
+    clear, so the sensor mostly sees through it) starts 28-30 mm in (lug 20-22 mm, rim strip 8 mm), m."""
+    turns_deg: tuple[float, ...] = (4.0, -4.0, 8.0, -8.0)
     insets: tuple[float, ...] = (0.003, 0.006)
     """Further in along the lug than the perceived grasp point, m (the 22 mm pad stays on a 20-22 mm lug)."""
     exclude_distance: float = 0.005
@@ -123,11 +131,13 @@ class Pinch:
     closing: np.ndarray
     turn: float = 0.0
     inset: float = 0.0
+    reach: float = 0.0
+    """How far in from the bag's far end along its axis the fingers reach (0: not known), m."""
 
     @property
     def change(self) -> float:
-        """How far from the perceived pinch (1 = a 12 degree turn or a 3 mm inset)."""
-        return abs(np.rad2deg(self.turn)) / 12.0 + self.inset / 0.003
+        """How far from the perceived pinch (1 = a 4 degree turn or a 3 mm inset)."""
+        return abs(np.rad2deg(self.turn)) / 4.0 + self.inset / 0.003
 
 
 @dataclass
@@ -155,18 +165,19 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
     d = hm.xy - pinch.point[:2]
     u, v = d @ n, d @ a
     near = (np.abs(u) < cfg.palm_half + cfg.margin + cfg.fill_radius) & (np.abs(v) < cfg.palm_half_along + 0.02)
-    other = near & (hm.instance != target_instance)
+    own = hm.instance == target_instance
     inner = cfg.lug_half_width - cfg.margin
     outer = cfg.opening / 2 + cfg.pad + cfg.finger + cfg.margin
     along = cfg.pad_half_width + cfg.margin
     high, blocking = [], []
     for side in (-1.0, 1.0):
         us = side * u
-        core = other & (us >= inner) & (us <= outer) & (np.abs(v) <= along)
-        grown = other & (us >= inner - cfg.fill_radius) & (us <= outer + cfg.fill_radius) & (
+        core = near & (us >= inner) & (us <= outer) & (np.abs(v) <= along)
+        grown = near & ~own & (us >= inner - cfg.fill_radius) & (us <= outer + cfg.fill_radius) & (
             np.abs(v) <= along + cfg.fill_radius)
         h = _filled(hm, core, grown, cfg)
-        too = h > lug_under + cfg.tolerance
+        # the target's own points block only above its lug's top (a tilted lug's high side, its chamber)
+        too = h > lug_under + cfg.tolerance + np.where(own[core], cfg.lug_thickness, 0.0)
         need = max(cfg.min_points, int(np.ceil(cfg.min_share * core.sum())))
         high.append(int(too.sum()))
         if too.sum() >= need:
@@ -186,8 +197,8 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
 
 
 def _filled(hm: HeightMap, core: np.ndarray, grown: np.ndarray, cfg: FitConfig) -> np.ndarray:
-    """Heights of the ``core`` points, each object's pixels raised to that object's local height (the
-    quantile of its returns in ``grown``): what a see-through return hides."""
+    """Heights of the ``core`` points, each other object's pixels (those in ``grown``) raised to that object's
+    local height (the quantile of its returns in ``grown``): what a see-through return hides."""
     h = np.where(hm.valid[core], hm.h[core], 0.0)
     ids = hm.instance[core]
     for i in np.unique(ids[ids > 0]):
@@ -198,17 +209,22 @@ def _filled(hm: HeightMap, core: np.ndarray, grown: np.ndarray, cfg: FitConfig) 
 
 
 def variants(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, cfg: FitConfig = FitConfig(),
-             first_inset: float = 0.0) -> list[Pinch]:
+             first_inset: float = 0.0, base_inset: float = 0.0) -> list[Pinch]:
     """The candidates of one bag, in the order they are tried (module docstring); ``axis`` points from the
-    seal to the lug, ``first_inset``: start this much further in (after a pad slipped)."""
+    seal to the lug, ``first_inset``: start this much further in (after a pad slipped); ``base_inset``: the
+    perceived point's distance in from the far end (for each candidate's ``reach``)."""
     out = []
     lug_axis = np.asarray(axis, float)[:2] / np.linalg.norm(axis[:2])
+    outer = cfg.opening / 2 + cfg.pad + cfg.finger
     for inset in (0.0, *cfg.insets):
         inset = inset + first_inset
         g = np.r_[point[:2] - inset * lug_axis, point[2]]
         for turn in (0.0, *np.deg2rad(cfg.turns_deg)):
-            out.append(Pinch(g, _rotate(np.asarray(closing, float)[:2], turn), float(turn), float(inset)))
-    out.sort(key=lambda p: p.change)
+            # the fingers' corner deepest into the bag: t_g + outer |sin(turn)| + half-width cos(turn)
+            reach = base_inset + inset + outer * abs(np.sin(turn)) + cfg.pad_half_width * np.cos(turn)
+            out.append(Pinch(g, _rotate(np.asarray(closing, float)[:2], turn), float(turn), float(inset),
+                             float(reach)))
+    out.sort(key=lambda p: (round(p.change, 6), p.turn != 0.0))  # at a tie, further in before turned
     return out
 
 
@@ -241,14 +257,14 @@ class FailureMemory:
 
 
 def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightMap, target_instance: int,
-           lug_under: float, memory: FailureMemory, cfg: FitConfig = FitConfig()
+           lug_under: float, memory: FailureMemory, cfg: FitConfig = FitConfig(), base_inset: float = 0.0
            ) -> tuple[Pinch | None, Verdict, int, Pinch]:
     """The bag's first candidate that fits and was not excluded (or None), the verdict of the one returned
     (the straight one's where none fits), how many were checked, and the least blocked candidate."""
     first = memory.first_inset(point, cfg)
     tried, best, best_v, straight_v = 0, None, None, None
-    for p in variants(point, closing, axis, cfg, first):
-        if memory.excluded(p, cfg):
+    for p in variants(point, closing, axis, cfg, first, base_inset):
+        if memory.excluded(p, cfg) or p.reach > cfg.own_reach:
             continue
         tried += 1
         v = check(p, hm, target_instance, lug_under, cfg)

@@ -118,7 +118,52 @@ def summary(scenes: list[dict], max_trials: int = 3) -> dict:
         "median_height_error_mm": float(np.median(heights)) if heights else None,
         "median_seal_iou": float(np.median(ious)) if ious else None,
         "mean_time_per_trial_s": float(np.mean([p["time_per_trial_s"] for p in picks])) if picks else None,
+        **choices(picks),
     }
+
+
+def choices(picks: list[dict]) -> dict:
+    """Each trial's outcome counted by reason (all trials, and the picks' first trials), how the pinches were
+    chosen (straight, turned, further in, none fits: the least blocked) and the pushes made."""
+    trials = [t for p in picks for t in p["trial_log"]]
+    first = [p["trial_log"][0] for p in picks if p["trial_log"]]
+    kinds: dict[str, int] = {}
+    for t in trials:
+        f = t.get("fit")
+        if f is None:
+            continue
+        kind = ("none fits" if not f["fits"] else "turned" if abs(f.get("turn_deg", 0.0)) > 0.1
+                else "further in" if f.get("inset_mm", 0.0) > 0.1 else "straight")
+        kinds[kind] = kinds.get(kind, 0) + 1
+    return {"outcomes": _count(t["outcome"] for t in trials),
+            "first_trial_outcomes": _count(t["outcome"] for t in first),
+            "pinch_choice": dict(sorted(kinds.items())),
+            "pushes": sum(len(t.get("pushes", [])) for t in trials),
+            "contact_stops": sum(bool(t.get("descent", {}).get("contact")) for t in trials)}
+
+
+def _count(values) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for v in values:
+        out[v] = out.get(v, 0) + 1
+    return dict(sorted(out.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+def outcome_table(runs: dict[str, list[dict]]) -> str:
+    """Trials by outcome per run (all trials; in brackets the picks' first trials), then the pinch choices."""
+    sums = {name: summary(scenes) for name, scenes in runs.items()}
+    reasons = sorted({r for s in sums.values() for r in s["outcomes"]},
+                     key=lambda r: -sum(s["outcomes"].get(r, 0) for s in sums.values()))
+    names = list(sums)
+    lines = [f"{'outcome':<28} " + " ".join(f"{n:>16}" for n in names)]
+    for r in reasons:
+        lines.append(f"{r:<28} " + " ".join(
+            f"{sums[n]['outcomes'].get(r, 0):>9} ({sums[n]['first_trial_outcomes'].get(r, 0):>3} 1st)" for n in names))
+    for n in names:
+        s = sums[n]
+        lines.append(f"{n}: pinches {s['pinch_choice']}, {s['pushes']} pushes, {s['contact_stops']} descents "
+                     "stopped on contact")
+    return "\n".join(lines)
 
 
 def format_table(runs: dict[str, list[dict]], max_trials: int) -> str:
@@ -148,4 +193,5 @@ def format_table(runs: dict[str, list[dict]], max_trials: int) -> str:
                      f"(height {_fmt(s['median_height_error_mm'], '.1f')} mm), "
                      f"median seal IoU {_fmt(s['median_seal_iou'], '.3f')}, "
                      f"{_fmt(s['mean_time_per_trial_s'], '.1f')} s per trial")
+    lines += ["", outcome_table(runs)]
     return "\n".join(lines)

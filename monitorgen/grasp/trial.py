@@ -259,7 +259,7 @@ class PickRunner:
                 if c.check_fit:
                     lug_under = point[2] - self.motion.fingertip_clearance - cand.support_z
                     cand.pinch, cand.verdict, cand.checked, cand.fallback = F.choose(
-                        point, result.closing, result.axis, hm, t.instance, lug_under, memory, c.fit)
+                        point, result.closing, result.axis, hm, t.instance, lug_under, memory, c.fit, c.inset)
                 else:
                     cand.pinch, cand.fallback = straight, straight
                 if _lug_at_border(t.mask, result, view, c):
