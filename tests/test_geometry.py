@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from monitorgen import geometry as G
+from monitorgen.render import world_T_camera
 
 
 def _random_pose(rng: np.random.Generator) -> np.ndarray:
@@ -116,16 +117,14 @@ BALL_SCENE = """
 
 
 def test_a_rendered_ball_is_where_the_camera_projects_it():
-    """A real MuJoCo render: the ball's segmentation centroid is its projected centre (OpenCV pose of the
-    MuJoCo camera: x right, y down, z forward)."""
+    """A real MuJoCo render: the ball's segmentation centroid is its projected centre (the camera's pose in
+    OpenCV axes from monitorgen.render.world_T_camera)."""
     model = mujoco.MjModel.from_xml_string(BALL_SCENE)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     h, w = 120, 160
     K = G.intrinsics(float(model.cam_fovy[0]), h, w)
-    T = np.eye(4)
-    T[:3, :3] = data.cam_xmat[0].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
-    T[:3, 3] = data.cam_xpos[0]
+    T = world_T_camera(data, 0)
     with mujoco.Renderer(model, h, w) as renderer:
         renderer.enable_segmentation_rendering()
         renderer.update_scene(data, camera=0)
