@@ -16,7 +16,7 @@ is then put where the arm is, so it rests there with the pads on what they met (
 what the lug lies on). The pads are 37.5 mm tall, so a lug anywhere up to that above the contact is pinched.
 
 A contact more than ``high_contact`` above the expected fingertip height means a pad landed on something
-above the lug's underside (another object, the lug's own edge): the pinch is given up there, before closing.
+above the lug's top (another object, the lug's own edge): the pinch is given up there, before closing.
 
 Object detection. After the close, each finger's slide is read: both stopped at least ``detect_gap`` short of
 closed means an object between the pads (the 2F-85 reports the same from its motor current); both closed
@@ -47,9 +47,11 @@ class PinchConfig:
     overshoot: float = 0.012
     floor: float = 0.002
     detect_gap: float = 0.002
-    high_contact: float = 0.004
-    """A contact this far above the expected fingertip height: a pad landed on something above the lug's
-    underside (the pinch would close over the lug), so the pinch is given up before closing, m."""
+    high_contact: float = 0.010
+    """A contact this far above the expected fingertip height (the lug's 6 mm and 4 mm more): a pad landed on
+    something above the top of the lug where it was seen (the pinch would close over it), so the pinch is given
+    up before closing; below that it closes (a clear lug seen partly through is higher than its estimate, and
+    the pads stop on what it lies on), m."""
     push_press: float = 0.002
     """How far below the contact the closed fingers slide (presses the bag so it follows), m."""
     push_time: float = 0.8
