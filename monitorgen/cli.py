@@ -201,8 +201,10 @@ def mask(capture_dir, out, strict, quantiser, clusters, val_fraction, seed, no_q
         raise MonitorgenError("--classes names no class")
     report = build_dataset(DatasetConfig(capture_dir, out, strict, val_fraction, seed, mask_config, workers=workers,
                                          labels=label_source, classes=names))
-    outlines = len(labelled_from_outlines(out))
-    suffix = f"; {outlines} of the poses labelled from their outlines (no placed poses)" if outlines else ""
+    outlines = labelled_from_outlines(out)
+    undecided = sum(e["cue"] == "none" for r in outlines.values() for e in r.get("ends", []))
+    suffix = (f"; {len(outlines)} of the poses labelled from their outlines (no placed poses), {undecided} "
+              "objects' ends undecided (poses/*.json 'ends')" if outlines else "")
     truth = has_ground_truth(capture_dir)
     _echo_label_report(out, report, no_quality or not truth, suffix)
     if not (no_quality or truth):

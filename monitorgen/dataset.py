@@ -12,7 +12,9 @@ A pose is labelled by one of two paths, chosen per pose from its record
 (:func:`monitorgen.mask.pipeline.mask_pose`), or, where its object records name only their class (or it lists
 only the classes present, or the run gives them: ``--classes``), from the objects' own outlines
 (:func:`monitorgen.mask.poseless.mask_pose_without_poses`). The record of a pose labelled from its outlines
-says so (``labelled_by: "outlines"`` and the ``classes`` it was given); a placed pose's record is as before.
+says so (``labelled_by: "outlines"``, the ``classes`` it was given, and ``ends``: which of the outline's cues
+decided the end of each box whose class has a part at one end, or ``"none"``); a placed pose's record is as
+before.
 
 Class and part ids come from the capture's taxonomy (the manifest's ``taxonomy``; the default one for an older
 manifest), never from constants. Every file is written under a temporary name and renamed; a pose counts as
@@ -39,7 +41,7 @@ from .formats.manifest import class_names_problem, manifest_taxonomy, pose_free_
 from .io import atomic_write_bytes, encode_image, read_json, write_json
 from .mask.config import MaskConfig
 from .mask.pipeline import Camera, PlacedObject, PoseMasks, mask_pose
-from .mask.poseless import mask_pose_without_poses
+from .mask.poseless import label_without_poses
 from .mask.spec import check_spec
 from .taxonomy import Taxonomy
 
@@ -116,17 +118,18 @@ def _label(capture: Path, pose: dict, index: int, blue: np.ndarray, black: np.nd
            config: DatasetConfig, taxonomy: Taxonomy | None) -> tuple[PoseMasks, int, dict]:
     """The pose's labels by its path: (the masks, objects placed, what its record adds). Placed objects: the
     pipeline on their boxes, nothing added; objects that name only their class (or none, with the classes
-    present given): the boxes from the outlines, ``labelled_by`` and ``classes`` added."""
+    present given): the boxes from the outlines, ``labelled_by``, ``classes`` and ``ends`` (per box of a
+    class with a part at one end, the cue that decided that end, ``"none"`` where none did) added."""
     rng = D.label_rng(config.seed, index)
     classes = pose_free_classes(pose, taxonomy, config.classes)
     if classes is None:
         placed = [PlacedObject.from_manifest(o) for o in pose.get("objects", [])]
         return mask_pose(blue, black, placed, camera, config.mask, rng, taxonomy=taxonomy), len(placed), {}
     try:
-        result = mask_pose_without_poses(blue, black, camera, classes, config.mask, rng, taxonomy)
+        result, ends = label_without_poses(blue, black, camera, classes, config.mask, rng, taxonomy)
     except ValueError as e:  # several classes the config has no cues to tell apart
         raise PoseSkipped(f"{capture / 'manifest.json'}: pose {pose['id']}: {e}") from None
-    return result, 0, {"labelled_by": "outlines", "classes": classes}
+    return result, 0, {"labelled_by": "outlines", "classes": classes, "ends": [e.as_dict() for e in ends]}
 
 
 def _simulator_labels(capture: Path, pose: dict, shape: tuple[int, int]) -> L.LabelMap:

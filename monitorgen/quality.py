@@ -127,27 +127,38 @@ class QualityReport:
     without_poses: dict | None = None
     labelled_by: dict[str, int] = field(default_factory=dict)
     """Poses of the dataset labelled with their placed poses (``poses``) and from their outlines (``outlines``)."""
+    ends: dict[str, int] = field(default_factory=dict)
+    """Of the poses from their outlines: the boxes whose end each cue decided (``none``: no cue did)."""
 
     def as_dict(self) -> dict:
         doc = {"poses": self.poses, "classes": self.classes, "parts": self.parts, "instances": self.instances,
                "goals": self.goals, "worst_poses": self.worst_poses}
         if self.labelled_by.get("outlines"):  # a dataset of placed poses only: the report as it always was
             doc["labelled_by"] = self.labelled_by
+            doc["ends"] = self.ends
         return doc
 
 
-def labelled_from_outlines(dataset: Path) -> dict[str, list[str]]:
-    """A dataset's poses labelled from their outlines (no placed poses): pose id -> the classes it was given,
-    from the pose records' ``labelled_by`` (:func:`monitorgen.dataset.process_pose`; a placed pose's record,
-    and every record of an older dataset, lacks it)."""
+def labelled_from_outlines(dataset: Path) -> dict[str, dict]:
+    """A dataset's poses labelled from their outlines (no placed poses): pose id -> its record (``classes``
+    given, ``ends`` decided), by the records' ``labelled_by`` (:func:`monitorgen.dataset.process_pose`; a
+    placed pose's record, and every record of an older dataset, lacks it)."""
     meta = read_dataset(dataset)
     found = {}
     for p in meta.get("poses", []):
         path = Path(dataset) / "poses" / f"{p['pose']}.json"
         rec = read_json(path) if path.is_file() else {}
         if rec.get("labelled_by") == "outlines":
-            found[p["pose"]] = list(rec.get("classes", []))
+            found[p["pose"]] = rec
     return found
+
+
+def count_ends(ends) -> dict[str, int]:
+    """How many boxes' ends each cue decided (``ends``: :class:`~monitorgen.mask.poseless.EndCue` dicts)."""
+    out = {c: 0 for c in ("key", "frame", "opacity", "none")}
+    for e in ends:
+        out[e["cue"]] = out.get(e["cue"], 0) + 1
+    return out
 
 
 def has_ground_truth(capture: Path) -> bool:
@@ -211,6 +222,8 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
     rep = QualityReport(poses=len(first_label),
                         labelled_by={"poses": sum(p not in outlines for p in first_label),
                                      "outlines": sum(p in outlines for p in first_label)})
+    if outlines:
+        rep.ends = count_ends(e for p in first_label if p in outlines for e in outlines[p].get("ends", []))
     for c, counts in cls.items():  # pixels_union: to judge how much a small class's IoU can be trusted
         rep.classes[tax.semantic_classes[c]] = {"iou": counts.iou, "boundary_f": bnd[c].f,
                                               "pixels_union": counts.union}
@@ -241,14 +254,15 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
     objects' classes; else ``classes_of[pose id]``, the classes ``monitorgen mask`` gave it), with
     ``monitorgen mask``'s generator of that pose (``--seed``). Returns class and seal IoU (summed over poses),
     instances found with their class (class-aware, IoU >= 0.5), objects detected whatever their class
-    (class-agnostic) and the share of those that got the right class, and the goals (objects >= 0.97, seal
-    >= 0.90, every instance found, class correct on >= 99 %)."""
+    (class-agnostic) and the share of those that got the right class, the boxes whose end each of the
+    outline's cues decided (``ends``; ``none``: no cue), and the goals (objects >= 0.97, seal >= 0.90, every
+    instance found, class correct on >= 99 %)."""
     from .formats.dataset import label_rng
     from .formats.manifest import manifest_taxonomy
     from .io import read_image
     from .mask.config import MaskConfig
     from .mask.pipeline import Camera
-    from .mask.poseless import mask_pose_without_poses
+    from .mask.poseless import label_without_poses
 
     capture = Path(capture)
     manifest = read_manifest(capture)
@@ -257,6 +271,7 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
     cls = {c: _Counts() for c in tax.thing_ids}
     parts = {p: _Counts() for p in range(1, tax.num_parts)}
     visible = found = spurious = detected = done = 0
+    ends = []
     for position, pose in enumerate(manifest["poses"]):
         if poses is not None and pose.get("id") not in poses:
             continue
@@ -265,8 +280,10 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
             raise MonitorgenError(f"{capture / 'manifest.json'}: pose {pose.get('id')} names no class present")
         blue, black = read_image(capture / pose["blue"]), read_image(capture / pose["black"])
         gt = _ground_truth(capture, pose)
-        pred = mask_pose_without_poses(blue, black, Camera.from_manifest(pose["camera"]), list(classes), config,
-                                       label_rng(seed, pose_index(pose, position)), tax).labels
+        masks, told = label_without_poses(blue, black, Camera.from_manifest(pose["camera"]), list(classes), config,
+                                          label_rng(seed, pose_index(pose, position)), tax)
+        pred = masks.labels
+        ends += [e.as_dict() for e in told]
         _add_poseless(pred, gt, tax, cls, parts)
         g, f, sp = match_instances(pred, gt, thing_ids=tax.thing_ids)
         visible, found, spurious, done = visible + g, found + f, spurious + sp, done + 1
@@ -281,7 +298,7 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
            "parts": {tax.part_classes[p]: {"iou": k.iou, "pixels_union": k.union} for p, k in parts.items()},
            "instances": {"visible": visible, "found_with_class": found, "detected": detected,
                          "spurious": spurious},
-           "class_correct": found / detected if detected else None}
+           "class_correct": found / detected if detected else None, "ends": count_ends(ends)}
     out["goals"] = _poseless_goals(out)
     return out
 
@@ -322,8 +339,16 @@ def format_table(rep: QualityReport) -> str:
     i = rep.instances
     lines.append(f"instances: placed {i['placed']}, visible {i['visible']}, found {i['found']}, "
                  f"spurious {i['spurious']}")
+    if outlines:
+        lines.append(_ends_line(rep.ends))
     lines.append("goals: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in rep.goals.items()))
     return "\n".join(lines)
+
+
+def _ends_line(ends: dict[str, int]) -> str:
+    said = ", ".join(f"{k} {v}" for k, v in ends.items() if k != "none")
+    return (f"ends from the outlines' cues: {said}; undecided {ends.get('none', 0)}"
+            + (" (their end priors may sit at the wrong end)" if ends.get("none") else ""))
 
 
 def format_side_by_side(rep: QualityReport) -> str:
@@ -348,6 +373,7 @@ def format_side_by_side(rep: QualityReport) -> str:
                  f"{j['visible']:<2}")
     lines.append(f"{'spurious':<24}{i['spurious']:>14}{j['spurious']:>15}")
     lines.append(f"{'class correct':<24}{'':>14}{f(res['class_correct']):>15}  (of {j['detected']} detected)")
+    lines.append("without poses: " + _ends_line(res["ends"]))
     for name, goals in ((first, rep.goals), ("without poses", res["goals"])):
         lines.append(f"goals, {name}: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in goals.items()))
     return "\n".join(lines)
@@ -366,7 +392,8 @@ def run_quality(dataset: Path, capture: Path | None = None, tolerance: int = 2,
         rep.without_poses = evaluate_without_poses(Path(capture) if capture else Path(meta["capture"]),
                                                    int(meta.get("seed", 0) or 0),
                                                    poses={im["pose"] for im in meta["images"]},
-                                                   classes_of=labelled_from_outlines(Path(dataset)))
+                                                   classes_of={p: r.get("classes") for p, r in
+                                                               labelled_from_outlines(Path(dataset)).items()})
         doc["without_poses"] = rep.without_poses
     write_json(Path(dataset) / "quality.json", doc)
     return rep

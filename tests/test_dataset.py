@@ -193,6 +193,7 @@ def test_mask_labels_a_capture_whose_objects_name_only_their_class(tiny_capture,
     result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(ds)])
     assert result.exit_code == 0, result.output
     assert "2 of the poses labelled from their outlines" in result.output and "bound.F@2" in result.output
+    assert "ends undecided" in result.output and "ends from the outlines' cues: key" in result.output
     meta = read_dataset(ds)
     assert len(meta["images"]) == sum(len(p["textured"]) for p in poses) and not meta["skipped"]
     label_of = {im["pose"]: im["label"] for im in meta["images"]}
@@ -201,6 +202,9 @@ def test_mask_labels_a_capture_whose_objects_name_only_their_class(tiny_capture,
         classes = sorted({o["class"] for o in pose["objects"]})
         rec = read_json(ds / "poses" / f"{pose['id']}.json")
         assert rec["labelled_by"] == "outlines" and rec["classes"] == classes
+        # every bag's box says which of the outline's cues decided its seal's end, or that none did
+        assert [e["class"] for e in rec["ends"]].count("transfusion_bag") >= 1
+        assert all(e["cue"] in ("key", "frame", "opacity", "none") and e["part"].endswith("seal") for e in rec["ends"])
         labels = L.LabelMap.read(ds / label_of[pose["id"]])
         g, f, _ = match_instances(labels, L.LabelMap.read(cap / pose["ground_truth"]))  # a wrong class is no match
         visible, found = visible + g, found + f

@@ -1,20 +1,28 @@
 """Labels without measured object poses (monitorgen.mask.poseless): the boxes from the outlines.
 
 On the real tiny captures (MuJoCo renders, realism on): with only the classes present, every instance is
-found with its class, at the placed-pose path's IoU within a small margin; plus the parts on their own.
+found with its class, at the placed-pose path's IoU within a small margin; the end of a bag's box (where its
+seal prior lies) from the outline's own cues, on a real render of the keyless second bag design; plus the
+parts on their own.
 """
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
+from conftest import make_tiny_capture
 
 from monitorgen import labels as L
+from monitorgen.config import SceneConfig
+from monitorgen.formats.dataset import label_rng
 from monitorgen.io import read_image, read_json
 from monitorgen.mask.config import ClassCue, MaskConfig
 from monitorgen.mask.pipeline import Camera, PlacedObject, footprint, mask_pose
-from monitorgen.mask.poseless import (box_from_outline, classify, mask_pose_without_poses,
-                                      outline_objects_as_placed, split_by_shape)
+from monitorgen.mask.poseless import (box_from_outline, classify, end_cue, label_without_poses,
+                                      mask_pose_without_poses, outline_objects, outline_objects_as_placed,
+                                      split_by_shape)
+from monitorgen.mask.spec import ColourKey, ColourRange, Near, PartSpec, packaged_spec
 from monitorgen.quality import match_instances
 
 
@@ -92,3 +100,73 @@ def test_outline_objects_as_placed_refuses_an_unknown_class_and_several_without_
         except ValueError:
             continue
         raise AssertionError(f"{classes} accepted")
+
+
+# --- the end of a box from the outline's own cues -------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bag_b_192(tmp_path_factory):
+    """2 poses at 192 px of the second bag design (no colour key on its seal; seed 3: the outlines' arbitrary
+    sign puts the seal's end prior on the wrong end of 2 of its 3 bags)."""
+    return make_tiny_capture(tmp_path_factory.mktemp("bag_b_192") / "capture", clean=False, size=192, poses=2,
+                             textures=1, seed=3, scene=SceneConfig(objects_set="bag_b"))
+
+
+def test_a_keyless_seal_end_is_read_from_opacity_and_the_seal_follows(bag_b_192):
+    config = MaskConfig(parts=packaged_spec("bag_b"))
+    decided, sums = 0, {"poseless": [0, 0], "placed": [0, 0]}
+    for k, p in enumerate(read_json(bag_b_192 / "manifest.json")["poses"]):
+        blue, black = read_image(bag_b_192 / p["blue"]), read_image(bag_b_192 / p["black"])
+        camera, gt = Camera.from_manifest(p["camera"]), L.LabelMap.read(bag_b_192 / p["ground_truth"])
+        classes = sorted({L.SEMANTIC_CLASSES[o["class_id"]] for o in p["objects"]})
+        truth = [PlacedObject.from_manifest(o) for o in p["objects"] if o["class_id"] == L.TRANSFUSION_BAG]
+        boxes, told = outline_objects(blue, black, camera, classes, config, label_rng(0, k))
+        for t in told:
+            assert t.class_name == "transfusion_bag" and t.part.endswith("seal") and t.cue in ("opacity", "none")
+            if t.cue == "none":
+                continue
+            box = boxes[t.box - 1]
+            bag = min(truth, key=lambda o: np.linalg.norm(o.position[:2] - box.position[:2]))
+            assert (box.rotation @ [1, 0, 0]) @ (bag.rotation @ [1, 0, 0]) > 0  # its -x end is the seal's
+            decided += 1
+        placed = [PlacedObject.from_manifest(o) for o in p["objects"]]
+        for name, res in (("poseless", label_without_poses(blue, black, camera, classes, config, label_rng(0, k))[0]),
+                          ("placed", mask_pose(blue, black, placed, camera, config, label_rng(0, k)))):
+            pm, gm = res.labels.part == L.SEAL, gt.part == L.SEAL
+            sums[name][0] += int((pm & gm).sum())
+            sums[name][1] += int((pm | gm).sum())
+    assert decided >= 3
+    poseless, placed = (i / u for i, u in (sums["poseless"], sums["placed"]))
+    assert placed > 0.8 and poseless >= placed - 0.01, (poseless, placed)
+
+
+def _seal(key: bool) -> PartSpec:
+    return PartSpec("seal", alpha=(0.9, 1.0), key=ColourKey(ColourRange(hue=(100, 130)), min_pixels=5) if key
+                    else None, near=Near((0.085, 0.0, 0.006), 18.0))
+
+
+def test_end_cue_reads_the_key_then_the_frame_and_says_when_neither_tells():
+    def bag(cx):
+        m = np.zeros((80, 200), np.uint8)
+        cv2.ellipse(m, (cx, 40), (50, 15), 0, 0, 360, 1, -1)
+        return m.astype(bool)
+
+    region, alpha = bag(100), np.full((80, 200), 0.95, np.float32)
+    key = np.zeros_like(region)
+    key[37:43, 140:146] = True  # the cap at the right end
+    point, cue = end_cue(region, alpha, key, _seal(True))
+    assert cue == "key" and point[0] > 130
+    point, cue = end_cue(region, alpha, np.zeros_like(region), _seal(True))  # no key, nothing cut
+    assert (point, cue) == (None, "none")
+    cut = bag(30)  # the left end beyond the frame
+    point, cue = end_cue(cut, alpha, np.zeros_like(cut), _seal(True))
+    assert cue == "frame" and point[0] == 0
+    both = np.zeros((80, 90), bool)
+    both[30:50, :] = True  # cut at both ends: no end tells
+    assert end_cue(both, alpha[:, :90], np.zeros_like(both), _seal(True)) == (None, "none")
+    opaque = alpha.copy()
+    opaque[:, 50:70] = 0.99  # a keyless part: the most opaque pixels at the left end
+    point, cue = end_cue(region, opaque, None, _seal(False))
+    assert cue == "opacity" and point[0] < 70
+    assert end_cue(region, alpha, None, _seal(False)) == (None, "none")  # evenly opaque: no end

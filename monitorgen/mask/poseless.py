@@ -1,14 +1,14 @@
 """Labels without measured object poses: the objects' boxes from their own outlines.
 
-Owns :func:`outline_objects_as_placed` (a pose's objects as :class:`~monitorgen.mask.pipeline.PlacedObject`
-boxes found from the blue/black pair alone) and :func:`mask_pose_without_poses` (the pipeline run on
-them). Must not read files or ground truth: its inputs are the two frames, the camera (a real rig knows its
+Owns :func:`outline_objects` (a pose's objects as :class:`~monitorgen.mask.pipeline.PlacedObject`
+boxes found from the blue/black pair alone, and which cue decided each box's end: :class:`EndCue`) and
+:func:`label_without_poses` (the pipeline run on them; :func:`mask_pose_without_poses` its masks alone). Must not read files or ground truth: its inputs are the two frames, the camera (a real rig knows its
 camera from the arm's kinematics), the classes present and the config.
 
 A real rig does not measure where a person laid each bag. The placed-pose path (:func:`pipeline.mask_pose`)
 uses the placed boxes for four things: which region is which instance, its class, touching objects' split,
 and the part priors that need a pose (``end``, ``near``; and the film footprints for a pouch under glare).
-Here every one of them comes from the outlines, in two passes:
+Here every one of them comes from the outlines (pass 1 below, then the pipeline on the boxes of 2-5):
 
 1. the steps 1-7 with no footprint (no film recovery): the object regions;
 2. regions that touch (their blurred outlines merged) split by shape: the region eroded by a disc of
@@ -20,15 +20,23 @@ Here every one of them comes from the outlines, in two passes:
    units of each cue's spread, :data:`CUE_SCALE`);
 4. its box: the minimum-area rectangle of its outline, cast onto the screen plane (``screen_plane_z_m``,
    the rig's calibration of the monitor's surface) along the camera's rays: x along the long side (the
-   outline's principal axis), ``box_height_m`` high. Then the placed-pose pipeline runs on these boxes
-   (:func:`pipeline.mask_pose`: the same steps, film recovery, split and part priors on them).
+   outline's principal axis), ``box_height_m`` high;
+5. the end: the sign of the principal axis. For a class whose part spec places a part at one end of the
+   box's long axis (a ``near`` point off the centre along x, or ``end = "+x"`` / ``"-x"``: the seal), the
+   outline's own cues decide which end it is (:func:`end_cue`): the part's colour key among the region's
+   pixels of the part's opacity range (the blue cap), else, the key out of view, the one end of the
+   outline that the frame cuts (the part beyond it); a keyless part (bag_b's seal) by its most opaque
+   pixels; the box is turned half a turn when its end points the other way (:func:`face_part`). Where
+   no cue tells, the box keeps the outline's arbitrary sign and the pose's report says so
+   (:class:`EndCue`, ``cue = "none"``): the ``end`` / ``near`` prior then lands on either end.
 
-The sign of the principal axis is unknown: an ``end = "-x"`` prior or a ``near`` point on one end may land
-on the other; the default spec finds the seal by its colour key first, so it needs neither where the cap
-is in view.
+Then the placed-pose pipeline runs on these boxes (:func:`pipeline.mask_pose`: the same steps, film
+recovery, split and part priors on them).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -37,10 +45,12 @@ from ..taxonomy import Taxonomy, default_taxonomy
 from . import pipeline as P
 from . import steps
 from .config import ClassCue, MaskConfig
+from .spec import PartSpec
 
 
-def _regions(blue, black, camera, cfg: MaskConfig, rng) -> tuple[np.ndarray, np.ndarray]:
-    """Pass 1: steps 1-7 without footprints; returns (object mask, smoothed opacity)."""
+def _regions(blue, black, camera, cfg: MaskConfig, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Pass 1: steps 1-7 without footprints; returns (object mask, smoothed opacity, opacity, the screen's
+    light in the black frame)."""
     h, w = blue.shape[:2]
     # The monitor's screen (the rig's calibration) stands in for the footprints: the void test (an opaque
     # region at the image's border outside every footprint is bezel or table) then spares an object that
@@ -56,8 +66,8 @@ def _regions(blue, black, camera, cfg: MaskConfig, rng) -> tuple[np.ndarray, np.
     blue_c, black_c, screen, alpha, background, film = P.screen_and_opacity(blue, black, cfg, rng, None)
     op = P.opacity_field(alpha, background, feet, cfg)
     candidate = P.opacity_candidates(op)
-    candidate, _ = P.confirm_by_own_light(candidate, black_c, screen, background, op, film, cfg)
-    return P.outline_objects(candidate, op, film, cfg), op.smooth
+    candidate, light_level = P.confirm_by_own_light(candidate, black_c, screen, background, op, film, cfg)
+    return P.outline_objects(candidate, op, film, cfg), op.smooth, alpha, light_level
 
 
 def split_by_shape(objects: np.ndarray, neck_px: int, min_area: int) -> tuple[np.ndarray, int]:
@@ -153,11 +163,116 @@ def box_from_outline(mask: np.ndarray, camera: P.Camera, class_id: int, instance
                           np.array([hx, hy, height / 2]))
 
 
-def outline_objects_as_placed(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
-                              config: MaskConfig, rng: np.random.Generator,
-                              taxonomy: Taxonomy | None = None) -> list[P.PlacedObject]:
-    """The pose's objects as boxes found from the pair alone (passes 1-4 of the module doc); ``classes``: the
-    class names present (one: every object is of it)."""
+END_MIN_OFFSET = 0.15
+"""The least offset of a cue's pixels (the key, or the most opaque) from the outline's centre, along its
+long axis, in half-lengths of the outline, for them to decide the end the part lies at (:func:`end_cue`)."""
+END_OPAQUE_ALPHA = 0.98
+"""A keyless part's opacity cue: its pixels of at least this opacity (within the part's own range)."""
+END_EDGE_SPAN = 0.5
+"""The ends of an outline, for the frame cue of :func:`end_cue`: its pixels beyond this many half-lengths
+from its centre along its long axis, either way."""
+END_EDGE_MIN_PIXELS = 3
+"""The least pixels on the frame's edge at one end (none at the other) for the frame cue to tell."""
+
+
+@dataclass(frozen=True)
+class EndCue:
+    """Which cue decided the end of an object's box (pass 5): ``"key"`` (the part's colour key), ``"frame"``
+    (the key out of view and one end cut by the frame), ``"opacity"`` (a keyless part's most opaque
+    pixels), or ``"none"`` (no cue: the outline's arbitrary sign)."""
+
+    box: int
+    class_name: str
+    part: str
+    cue: str
+
+    def as_dict(self) -> dict:
+        return {"box": self.box, "class": self.class_name, "part": self.part, "cue": self.cue}
+
+
+def directional_part(parts) -> tuple[PartSpec, float] | None:
+    """The first of a class's parts whose prior lies at one end of the box's long axis (``near`` off the
+    centre along x, or ``end`` "+x" / "-x"), and that end (+1: +x, -1: -x); None when none has one."""
+    for part in parts or ():
+        if part.near is not None and abs(part.near.point_m[0]) > abs(part.near.point_m[1]):
+            return part, float(np.sign(part.near.point_m[0]))
+        if part.end in ("+x", "-x"):
+            return part, 1.0 if part.end == "+x" else -1.0
+    return None
+
+
+def end_cue(region: np.ndarray, alpha: np.ndarray, key: np.ndarray | None, part: PartSpec,
+            min_pixels: int = 20) -> tuple[np.ndarray | None, str]:
+    """Where along the region's long axis ``part`` lies, from the outline's own cues: an image point (x, y)
+    at that end and the cue's name; (None, ``"none"``) when no cue tells. Each cue's pixels must sit at
+    least :data:`END_MIN_OFFSET` half-lengths off the centre.
+
+    A part with a colour key (``key``: its bool mask over the frame): ``"key"``, the key on the region's
+    pixels of the part's opacity range (at least the key's ``min_pixels``); else ``"frame"``, exactly one
+    end of the outline on the frame's edge (at least :data:`END_EDGE_MIN_PIXELS` pixels there, none at
+    the other): the part lies beyond it (its key would show otherwise). A part without a key:
+    ``"opacity"``, its most opaque pixels (at least :data:`END_OPAQUE_ALPHA`, ``min_pixels`` of them).
+
+    Why not opacity for a keyed part: with the default bag's cap out of view its most opaque pixels lie
+    toward the far end (6 of 6 such bags on make train's capture and seeds 110-112 at 320 px, by 0.22-0.36
+    half-lengths); with the cap in view the key decides anyway."""
+    ys, xs = np.nonzero(region)
+    pts = np.c_[xs, ys].astype(np.float64)
+    centre = pts.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
+    axis = vecs[:, -1]  # the principal axis (largest variance)
+    t = (pts - centre) @ axis
+    half = max(float(np.abs(t).max()), 1.0)
+    least = END_MIN_OFFSET * half
+    a = alpha[ys, xs]
+    lo, hi = part.alpha
+    if key is None:
+        o = (a >= max(lo, END_OPAQUE_ALPHA)) & (a <= hi)
+        if o.sum() >= min_pixels and abs(t[o].mean()) >= least:
+            return centre + t[o].mean() * axis, "opacity"
+        return None, "none"
+    k = key[ys, xs] & (a >= lo) & (a <= hi)
+    if k.sum() >= max(1, part.key.min_pixels) and abs(t[k].mean()) >= least:
+        return centre + t[k].mean() * axis, "key"
+    h, w = region.shape
+    edge = (xs == 0) | (ys == 0) | (xs == w - 1) | (ys == h - 1)
+    ends = [edge & (t >= END_EDGE_SPAN * half), edge & (t <= -END_EDGE_SPAN * half)]
+    counts = [int(e.sum()) for e in ends]
+    for this, other in ((0, 1), (1, 0)):
+        if counts[this] >= END_EDGE_MIN_PIXELS and counts[other] == 0:
+            return pts[ends[this]].mean(axis=0), "frame"
+    return None, "none"
+
+
+def face_part(box: P.PlacedObject, camera: P.Camera, toward_uv: np.ndarray, end: float) -> P.PlacedObject:
+    """``box`` turned half a turn about its vertical axis when its ``end`` (+1: +x, -1: -x) points away,
+    in the image, from ``toward_uv``; else ``box``."""
+    tip = box.position + box.rotation @ np.array([end * box.half_extent[0], 0.0, 0.0])
+    uv, front = camera.project(np.stack([box.position, tip]))
+    if not front.all() or float(np.dot(uv[1] - uv[0], np.asarray(toward_uv) - uv[0])) >= 0:
+        return box
+    w, _, _, z = box.quat_wxyz  # the quaternion times a half turn about z
+    return P.PlacedObject(box.class_id, box.instance, box.position, np.array([-z, 0.0, 0.0, w]), box.half_extent)
+
+
+def _key_mask(part: PartSpec, blue, black, alpha, light_level) -> np.ndarray | None:
+    """The part's colour key over the frame (its plane: the object's own colour, or a frame), or None."""
+    if part.key is None:
+        return None
+    c = part.key.colour
+    if c.space == "own":
+        rgb = steps.own_colour(black, alpha, light_level)
+    else:
+        rgb = np.ascontiguousarray(black if c.space == "black" else blue)
+    return steps.in_hsv_range(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV), c.hue, c.saturation, c.value)
+
+
+def outline_objects(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+                    config: MaskConfig, rng: np.random.Generator,
+                    taxonomy: Taxonomy | None = None) -> tuple[list[P.PlacedObject], list[EndCue]]:
+    """The pose's objects as boxes found from the pair alone (passes 1-5 of the module doc), and, for each
+    box of a class with a part at one end, which cue decided that end; ``classes``: the class names present
+    (one: every object is of it)."""
     tax = taxonomy or default_taxonomy()
     if not classes:
         raise ValueError("a pose without placed objects needs the classes present")
@@ -167,31 +282,52 @@ def outline_objects_as_placed(blue: np.ndarray, black: np.ndarray, camera: P.Cam
                          f"{[tax.semantic_classes[i] for i in tax.thing_ids]}")
     h, w = blue.shape[:2]
     cfg = P._scaled(config, h, w)
-    objects, alpha = _regions(blue, black, camera, cfg, rng)
+    objects, alpha_s, alpha, light = _regions(blue, black, camera, cfg, rng)
     neck = max(1, int(round(config.neck_px * (h * w) ** 0.5 / 480.0)))
     comp, n = split_by_shape(objects, neck, cfg.min_object_area)
     cues = tuple(c for c in config.class_cues if c.name in classes)
     missing = [c for c in classes if c not in {q.name for q in cues}]
     if len(classes) > 1 and missing:
         raise ValueError(f"classes {missing} have no cues (MaskConfig.class_cues) to tell them apart")
-    placed = []
+    ends = {c: directional_part(cfg.parts.get(c)) for c in classes}
+    keys = {c: _key_mask(e[0], blue, black, alpha, light) for c, e in ends.items() if e is not None}
+    placed, told = [], []
     for r in range(1, n + 1):
         m = comp == r
-        name = classes[0] if len(classes) == 1 else classify(region_cues(m, alpha), cues)
+        name = classes[0] if len(classes) == 1 else classify(region_cues(m, alpha_s), cues)
         box = box_from_outline(m, camera, tax.class_id(name), len(placed) + 1, config.screen_plane_z_m,
                                config.box_height_m)
-        if box is not None:
-            placed.append(box)
-    return placed
+        if box is None:
+            continue
+        if ends[name] is not None:
+            part, end = ends[name]
+            toward, cue = end_cue(m, alpha_s, keys[name], part, cfg.min_part_area)
+            box = box if toward is None else face_part(box, camera, toward, end)
+            told.append(EndCue(len(placed) + 1, name, part.part, cue))
+        placed.append(box)
+    return placed, told
+
+
+def outline_objects_as_placed(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+                              config: MaskConfig, rng: np.random.Generator,
+                              taxonomy: Taxonomy | None = None) -> list[P.PlacedObject]:
+    """The boxes of :func:`outline_objects` alone."""
+    return outline_objects(blue, black, camera, classes, config, rng, taxonomy)[0]
+
+
+def label_without_poses(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+                        config: MaskConfig, rng: np.random.Generator,
+                        taxonomy: Taxonomy | None = None) -> tuple[P.PoseMasks, list[EndCue]]:
+    """:func:`pipeline.mask_pose` on the boxes :func:`outline_objects` finds (the same ``rng`` state for
+    both passes' quantiser: a copy of it is spent on pass 1), and which cue decided each box's end."""
+    first = np.random.Generator(type(rng.bit_generator)())
+    first.bit_generator.state = rng.bit_generator.state
+    placed, told = outline_objects(blue, black, camera, classes, config, first, taxonomy)
+    return P.mask_pose(blue, black, placed, camera, config, rng, taxonomy=taxonomy), told
 
 
 def mask_pose_without_poses(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
                             config: MaskConfig, rng: np.random.Generator,
                             taxonomy: Taxonomy | None = None) -> P.PoseMasks:
-    """:func:`pipeline.mask_pose` on the boxes :func:`outline_objects_as_placed` finds (the same ``rng``
-    state for both passes' quantiser: a copy of it is spent on pass 1)."""
-    first = np.random.Generator(type(rng.bit_generator)())
-    first.bit_generator.state = rng.bit_generator.state
-    placed = outline_objects_as_placed(blue, black, camera, classes, config, first, taxonomy)
-    return P.mask_pose(blue, black, placed, camera, config, rng, taxonomy=taxonomy)
-
+    """The masks of :func:`label_without_poses`."""
+    return label_without_poses(blue, black, camera, classes, config, rng, taxonomy)[0]
