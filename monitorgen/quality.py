@@ -379,18 +379,43 @@ def format_side_by_side(rep: QualityReport) -> str:
     return "\n".join(lines)
 
 
+def dataset_mask_config(meta: dict, where: str):
+    """The mask config a dataset was labelled with, as far as labelling its poses again needs: its quantiser,
+    clusters and part spec (found by its sha256: the packaged spec of its name, else its source file). A
+    dataset that records no spec: the default config; a spec that cannot be found: one line."""
+    from .mask.config import MaskConfig
+    from .mask.spec import load_spec, packaged_spec
+
+    rec, mc = meta.get("part_spec") or {}, meta.get("mask_config") or {}
+    if not rec:
+        return MaskConfig()
+    found = []
+    try:
+        found.append(packaged_spec(rec.get("name") or "default"))
+    except MonitorgenError:
+        pass
+    if rec.get("source") and Path(rec["source"]).is_file():
+        found.append(load_spec(rec["source"]))
+    spec = next((s for s in found if s.sha256 == rec.get("sha256")), None)
+    if spec is None:
+        raise MonitorgenError(f"{where}: its part spec {rec.get('source')!r} (sha256 {str(rec.get('sha256'))[:12]}...) "
+                              "is no packaged spec and its file is gone or changed; labelling again needs it")
+    return MaskConfig(quantiser=mc.get("quantiser", "histogram"), clusters=mc.get("clusters", 8), parts=spec)
+
+
 def run_quality(dataset: Path, capture: Path | None = None, tolerance: int = 2,
                 without_poses: bool = False) -> QualityReport:
     """``monitorgen quality``: evaluate, write ``DATASET/quality.json``, return the report. With
     ``without_poses`` the dataset's poses are also labelled without their placed poses
-    (:func:`evaluate_without_poses`, the dataset's labelling seed, the default mask config), reported as
-    ``rep.without_poses`` and under ``without_poses`` in the file."""
+    (:func:`evaluate_without_poses`, the dataset's labelling seed, quantiser, clusters and part spec:
+    :func:`dataset_mask_config`), reported as ``rep.without_poses`` and under ``without_poses`` in the file."""
     rep = evaluate(dataset, capture, tolerance)
     doc = rep.as_dict() | {"tolerance_px": tolerance}
     if without_poses:
         meta = read_dataset(Path(dataset))
         rep.without_poses = evaluate_without_poses(Path(capture) if capture else Path(meta["capture"]),
                                                    int(meta.get("seed", 0) or 0),
+                                                   dataset_mask_config(meta, str(Path(dataset) / "dataset.json")),
                                                    poses={im["pose"] for im in meta["images"]},
                                                    classes_of={p: r.get("classes") for p, r in
                                                                labelled_from_outlines(Path(dataset)).items()})

@@ -122,3 +122,24 @@ def test_quality_of_a_dataset_labelled_from_outlines_counts_its_path(tiny_captur
     assert {n: c["iou"] for n, c in rep.without_poses["classes"].items()} == \
         {n: rep.classes[n]["iou"] for n in rep.without_poses["classes"]}
     assert rep.instances["found"] == rep.without_poses["instances"]["found_with_class"] > 0
+
+
+def test_labelling_again_uses_the_datasets_own_part_spec_or_says_it_is_gone(tiny_dataset):
+    from monitorgen.errors import MonitorgenError
+    from monitorgen.mask.spec import default_spec, packaged_spec
+    from monitorgen.quality import dataset_mask_config
+
+    meta = read_json(tiny_dataset / "dataset.json")
+    assert dataset_mask_config(meta, "ds").parts.sha256 == default_spec().sha256
+    bag_b = packaged_spec("bag_b")
+    other = meta | {"part_spec": {"name": "bag_b", "source": "elsewhere/bag_b.toml", "sha256": bag_b.sha256},
+                    "mask_config": meta["mask_config"] | {"clusters": 6}}
+    config = dataset_mask_config(other, "ds")
+    assert config.parts.sha256 == bag_b.sha256 and config.clusters == 6
+    gone = meta | {"part_spec": {"name": "mine", "source": "/nowhere/mine.toml", "sha256": "0" * 64}}
+    try:
+        dataset_mask_config(gone, "ds/dataset.json")
+    except MonitorgenError as e:
+        assert "/nowhere/mine.toml" in str(e) and "\n" not in str(e)
+    else:
+        raise AssertionError("a lost part spec was taken for another")
