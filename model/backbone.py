@@ -139,6 +139,9 @@ class Backbone(nn.Module):
     ``image_mean`` / ``image_std`` are the normalisation the (pretrained) weights expect on [0, 1] RGB input;
     the meta-architecture applies them.
 
+    ``freeze_at`` stages (0-4, from the stem on) keep fixed weights and run under ``torch.no_grad()``: their
+    outputs carry no graph, so the backward stops at the first trained stage (detectron2's ``freeze_at``).
+
     ``frozen_bn`` freezes BatchNorm (ImageNet statistics and affine parameters stay fixed, as torchvision's
     detection models do with FrozenBatchNorm2d): the modules stay ``nn.BatchNorm2d`` but are held in eval
     mode with ``requires_grad=False``. Keeping the native module (rather than a Python affine replacement)
@@ -153,6 +156,7 @@ class Backbone(nn.Module):
         pretrained: bool = True,
         weights_path: str | None = None,
         frozen_bn: bool = True,
+        freeze_at: int = 0,
     ) -> None:
         super().__init__()
         self.name = name
@@ -184,6 +188,10 @@ class Backbone(nn.Module):
             ]
         )
         self.frozen_bn = frozen_bn
+        self.freeze_at = freeze_at
+        for stage in self.stages[:freeze_at]:
+            for p in stage.parameters():
+                p.requires_grad_(False)
         if frozen_bn:
             for bn in batch_norms(self):
                 for p in bn.parameters():
@@ -199,8 +207,12 @@ class Backbone(nn.Module):
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         features = []
-        for stage in self.stages:
-            x = stage(x)
+        for i, stage in enumerate(self.stages):
+            if i < self.freeze_at:  # fixed weights: no autograd graph, so no backward through the stage
+                with torch.no_grad():
+                    x = stage(x)
+            else:
+                x = stage(x)
             features.append(x)
         return features
 

@@ -30,6 +30,10 @@ class EfficientPPSConfig:
         weights_path: a local state-dict file for the backbone (overrides the packaged/cached weights).
         frozen_backbone_bn: replace the backbone's BatchNorm by frozen affine maps (torchvision's detection
             habit): detection batches are 1-8 images, too few for stable ImageNet-scale statistics.
+        freeze_at: how many of the backbone's four stages keep their ImageNet weights fixed in training
+            (detectron2's ``FREEZE_AT``, counted in our stages: 0 trains all; 1 freezes the stem and the stages
+            up to stride 4, as detectron2's default of 2 freezes ResNet's stem and res2; 2 also the stride-8
+            stage). Frozen stages run without autograd: no backward through them, the largest feature maps.
     Feature pyramid and heads
         fpn_channels: width of the 2-way FPN (EfficientPS 256; 96 suits a CPU; configs/fast.toml's 64 is faster,
             its accuracy not shown to hold: docs/scale.md).
@@ -87,6 +91,7 @@ class EfficientPPSConfig:
     pretrained: bool = True
     weights_path: str | None = None
     frozen_backbone_bn: bool = True
+    freeze_at: int = 0
 
     fpn_channels: int = 96
     head_channels: int = 64
@@ -143,6 +148,8 @@ class EfficientPPSConfig:
         check_fusion(self.fusion)
         if self.part_agreement not in ("signed", "paper"):
             raise ValueError(f"part_agreement must be 'signed' or 'paper', got {self.part_agreement!r}")
+        if not 0 <= self.freeze_at <= 4:
+            raise ValueError(f"freeze_at must lie in 0..4 (backbone stages), got {self.freeze_at!r}")
         if len(self.anchor_sizes) != 4:
             raise ValueError("anchor_sizes needs one tuple per FPN level (4 levels: strides 4, 8, 16, 32)")
         if not 0 < self.semantic_top_fraction <= 1:

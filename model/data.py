@@ -16,6 +16,9 @@ DataLoader workers, their order, or on where a resumed run starts.
 
 from __future__ import annotations
 
+import queue
+import threading
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -179,6 +182,50 @@ class EpochSampler(Sampler):
 
     def __iter__(self):
         return iter(self.keys)
+
+
+def prefetched(iterable, depth: int = 1):
+    """Iterate ``iterable`` in a background thread, ``depth`` items ahead of the consumer (same items, same order).
+
+    The loader's work (PNG decode, augmentation, targets: numpy and OpenCV, which release the GIL) overlaps
+    the training step. An exception in the thread is raised in the consumer; closing the generator stops it.
+    """
+    items: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+    done = object()
+
+    def produce() -> None:
+        try:
+            for item in iterable:
+                while not stop.is_set():
+                    try:
+                        items.put((item, None), timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            items.put((done, None))
+        except BaseException as error:  # handed to the consumer, raised there
+            items.put((done, error))
+
+    thread = threading.Thread(target=produce, name="prefetch", daemon=True)
+    thread.start()
+    try:
+        while True:
+            item, error = items.get()
+            if error is not None:
+                raise error
+            if item is done:
+                return
+            yield item
+    finally:
+        stop.set()
+        while thread.is_alive():
+            try:
+                items.get_nowait()
+            except queue.Empty:
+                thread.join(timeout=0.1)
 
 
 def collate(batch):

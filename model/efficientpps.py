@@ -82,7 +82,7 @@ class EfficientPPS(nn.Module):
         check_counts(config, taxonomy)
         self.config = config
         c = config
-        self.backbone = Backbone(c.backbone, c.pretrained, c.weights_path, c.frozen_backbone_bn)
+        self.backbone = Backbone(c.backbone, c.pretrained, c.weights_path, c.frozen_backbone_bn, c.freeze_at)
         self.fpn = TwoWayFPN(self.backbone.out_channels, c.fpn_channels, c.norm, c.group_norm_groups)
         self.semantic_head = SemanticHead(c.fpn_channels, taxonomy.num_semantic, c.head_channels, c.norm, c.group_norm_groups, c.head_output_stride)
         if c.part_head_shares_trunk:  # one trunk, two classifiers (model.heads.part.SharedPartClassifier)

@@ -47,7 +47,7 @@ from monitorgen.taxonomy import VOID, Taxonomy
 from monitorgen.io import atomic_write_bytes, read_json, write_json
 
 from . import checkpoint as ckpt
-from .data import EpochSampler, EvalSet, TrainSet, collate, dataset_taxonomy, items, read_meta
+from .data import EpochSampler, EvalSet, TrainSet, collate, dataset_taxonomy, items, prefetched, read_meta
 from .losses import PartLoss
 from .targets import to_label_map
 from .train_config import TrainConfig, config_from_dict, load_config
@@ -486,7 +486,8 @@ def train_one_epoch(net, optimizer, scheduler, scaler, loader, device, config: T
     window_t, window_images = time.perf_counter(), 0
     window = state.window or {"count": 0, "sums": dict.fromkeys(LOSS_NAMES, 0.0)}
     try:
-        for images, targets in loader:
+        batches = prefetched(loader) if config.prefetch and config.num_workers == 0 else loader
+        for images, targets in batches:
             t0 = time.perf_counter()
             images = [im.to(device, non_blocking=True) for im in images]
             targets = [{k: v.to(device, non_blocking=True) for k, v in t.items()} for t in targets]

@@ -59,6 +59,8 @@ class TrainConfig:
         amp: mixed precision (torch.autocast float16 + GradScaler) when the device is CUDA; ignored on a CPU.
         device: ``"auto"`` (CUDA if available), ``"cpu"`` or ``"cuda"``.
         num_workers: DataLoader worker processes (0: load in the training process).
+        prefetch: with ``num_workers = 0``, load the next batch in a background thread while the current step
+            runs (the same batches in the same order: every item's augmentation has its own seeded stream).
         val_every: validate every this many epochs (and after the last).
         val_fusion: the fusion variant scored during validation (``M_B``, ``M_C``, ``M_T``, ``M_P``).
         val_max_images: validate on at most this many val images (None: all).
@@ -92,6 +94,7 @@ class TrainConfig:
     amp: bool = True
     device: str = "auto"
     num_workers: int = 0
+    prefetch: bool = True
     val_every: int = 1
     val_fusion: str = "M_P"
     val_max_images: int | None = None

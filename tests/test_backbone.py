@@ -102,3 +102,18 @@ def test_folding_the_frozen_batch_norms_keeps_the_features_and_removes_every_bn(
     assert not any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm) for m in net.modules())
     for r, f in zip(reference, folded):
         assert torch.allclose(r, f, rtol=1e-4, atol=1e-4 * float(r.abs().max()))
+
+
+def test_freeze_at_stops_the_backward_at_the_first_trained_stage():
+    backbone = Backbone("efficientnet_lite0", pretrained=False, freeze_at=2).train()
+    x = torch.randn(1, 3, 64, 64)
+    sum(f.float().mean() for f in backbone(x)).backward()
+    for i, stage in enumerate(backbone.stages):
+        grads = [p.grad for p in stage.parameters() if p.requires_grad]
+        if i < 2:
+            assert not grads and all(not p.requires_grad for p in stage.parameters())
+        else:
+            assert grads and all(g is not None and g.abs().sum() > 0 for g in grads[:3])
+    with pytest.raises(ValueError, match="freeze_at"):
+        from model.config import EfficientPPSConfig
+        EfficientPPSConfig(freeze_at=5)

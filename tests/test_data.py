@@ -123,3 +123,22 @@ def test_dataset_taxonomy_from_its_entry_from_the_older_fields_or_the_default():
     assert dataset_taxonomy({"images": []}) == default_taxonomy()
     with pytest.raises(MonitorgenError, match="not in taxonomy order"):
         dataset_taxonomy({**older, "stuff_ids": [2, 1]}, "d/dataset.json")
+
+
+def test_prefetched_yields_the_same_items_in_order_and_raises_the_loaders_error():
+    from model.data import prefetched
+
+    assert list(prefetched(iter(range(50)))) == list(range(50))
+
+    def broken():
+        yield 1
+        raise ValueError("bad item")
+
+    got = []
+    with pytest.raises(ValueError, match="bad item"):
+        for x in prefetched(broken()):
+            got.append(x)
+    assert got == [1]
+    early = prefetched(iter(range(1000)))  # closing early stops the thread
+    assert [next(early) for _ in range(3)] == [0, 1, 2]
+    early.close()
