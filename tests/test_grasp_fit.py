@@ -72,8 +72,12 @@ def test_footprint_check_rejects_the_straight_pinch_near_a_bottle_and_turns_or_i
     assert first["fit"]["fits"] and (first["fit"]["turn_deg"] != 0 or first["fit"]["inset_mm"] > 0)
 
 
-def test_where_no_pinch_fits_the_bag_is_pushed_free_and_held_while_the_straight_one_lands_on_the_bottle(beside):
-    from monitorgen.grasp.perceive import OraclePerception
+def test_where_no_pinch_fits_the_least_blocked_is_tried_and_a_push_frees_the_bag(beside):
+    """Beside the bottle's shoulder the straight pinch (no check) comes down on the bottle; checked, no
+    candidate fits, the least blocked one is tried instead; and a push slides the bag away from the bottle, after
+    which the straight pinch fits."""
+    from monitorgen.grasp.motion import Segment
+    from monitorgen.grasp.perceive import OraclePerception, look
     from monitorgen.grasp.pinch import LANDED_HIGH
     from monitorgen.grasp.trial import PickRunner, TrialConfig
 
@@ -85,14 +89,26 @@ def test_where_no_pinch_fits_the_bag_is_pushed_free_and_held_while_the_straight_
                             TrialConfig(check_fit=check, max_trials=1))
         picks, _ = runner.run_scene(poses, np.random.default_rng(2), max_picks=1)
         outcomes[check] = picks[0]["trial_log"][0]
-    checked = outcomes[True]
-    assert checked["outcome"] == "held" and checked["fit"]["fits"], checked
-    push = checked["pushes"][0]  # pressed on the bag, slid away from the bottle (-y), then looked again
-    assert push["pushed"] and push["contact"] and push["direction"][1] < -0.5 and checked["looks"] == 2
-    # without the check the straight pinch's finger comes down on the bottle: the descent stops up there
     unchecked = outcomes[False]
     assert unchecked["outcome"] == LANDED_HIGH and unchecked["descent"]["contact"]
-    assert unchecked["descent"]["contact_z"] > 0.035
+    assert unchecked["descent"]["contact_z"] > 0.035 and "object 0" in unchecked["descent"]["pads_touch"]
+    fit = outcomes[True]["fit"]
+    assert not fit["fits"] and fit["why_not"] == "pad on another object" and fit["checked"] > 10
+    assert outcomes[True]["descent"]["contact_z"] < 0.01  # the least blocked pinch comes down beside the bottle
+    # the push: pressed on the bag's first chamber, slid away from the bottle (-y), the bag follows
+    runner = PickRunner(scene, renderer, OraclePerception(scene.taxonomy), RealismConfig(enabled=False))
+    view = _first_look(scene, renderer, poses, runner)
+    bag = runner._candidates(view, view.ground_truth, np.random.default_rng(1))[0]
+    lug = scene.lug_position(runner.data, scene.bags[0])
+    runner._step = None
+    push = runner._push(bag)
+    moved = scene.lug_position(runner.data, scene.bags[0]) - lug
+    assert push["pushed"] and push["contact"] and push["direction"][1] < -0.5
+    assert moved[1] < -0.02 and abs(moved[2]) < 0.01
+    runner.executor.run([Segment(runner.q_overview, 0.8, 0.0, "look")])
+    view = look(scene, runner.data, renderer, np.random.default_rng(0), RealismConfig(enabled=False))
+    after = runner._candidates(view, view.ground_truth, np.random.default_rng(1))[0]
+    assert after.fits and after.pinch.change < bag.fallback.change + 1e-9
 
 
 def test_force_controlled_descent_stops_where_the_pads_meet_the_bottle_and_the_table():
@@ -137,6 +153,19 @@ def test_failure_memory_excludes_the_failed_pinch_and_moves_a_slipped_one_furthe
     axis = np.array([-1.0, 0.0])
     first = F.variants(p.point, p.closing, axis, first_inset=memory.first_inset(p.point))[0]
     assert first.inset == pytest.approx(F.FitConfig().insets[0]) and first.point[0] > p.point[0]  # towards the seal
+    # a pad that came down on something 15 mm up (the right one, on +closing) marks it for the next checks:
+    # the straight pinch is then blocked on that side, and of the candidates the one tried moves away from it
+    xy = np.random.default_rng(0).uniform(-0.1, 0.1, (4000, 2)) + p.point[:2]
+    hm = F.HeightMap(xy, np.zeros(len(xy)), np.zeros(len(xy), np.int64), np.ones(len(xy), bool))
+    assert F.check(p, hm, 7, 0.0).fits
+    memory = F.FailureMemory()
+    memory.landed(p, np.array([0.0, 1.0]), [None, "object 3"], 0.015)
+    seen = memory.with_landings(hm)
+    blocked = F.check(p, seen, 7, 0.0)
+    assert not blocked.fits and blocked.high[1] > 3 and blocked.high[0] == 0
+    pinch, verdict, tried, fallback = F.choose(p.point, p.closing, axis, hm, 7, 0.0, memory)
+    assert pinch is None and not verdict.fits and tried > 10
+    assert fallback.shift < 0 and sum(F.check(fallback, seen, 7, 0.0).high) < sum(blocked.high)
     # a push goes away from what blocks the pads, pressed on the bag's first chamber
     press, direction = F.push_plan(np.array([-0.09, 0.05]), axis, np.array([[-0.09, 0.10], [-0.08, 0.10]]))
     assert direction[1] < -0.9 and press[0] == pytest.approx(-0.09 + F.FitConfig().push_in)

@@ -19,8 +19,9 @@ direction) and ``v = (X - g) . a`` (along the bag). With the fingers pre-opened 
 faces, each finger's footprint (pad and finger body, which reach equally low) is ``w/2 - sweep <= |u| <=
 w/2 + pad + finger`` (``sweep``: the pads close inwards to the lug's edge, ``lug_half_width``, so the strip they
 close through counts too) and ``|v| <= pad_half_width``, each grown by ``margin``. The target's own points count
-only above its lug's top (``h_lug + lug_thickness``: a tilted lug's high side, its chamber; the pads pass
-beside its lug, and its welded rim is a thin film that folds under a pad), and are not filled.
+only where a pad comes down (``|u| >= w/2 - margin``, not the strip it closes through, where a tilted lug's
+high end is what it pinches) and only above its lug's top (``h_lug + lug_thickness``: its chamber, a fold; its
+welded rim is a thin film that folds under a pad), and are not filled.
 
 The rules. With ``h_lug`` the lug's underside in the support frame (the pinch height less the fingertips'
 clearance), a finger's footprint is *blocked* when at least ``max(min_points, min_share * N)`` of its ``N``
@@ -29,8 +30,8 @@ over it, or pushes the lug's neighbour into it). The *path* is blocked when, in 
 (``|u| <= palm_half``, ``|v| <= palm_half_along``), points lie higher than ``h_lug + palm_height`` (the
 descent would hit the pile with the palm). A pinch fits when neither finger nor the path is blocked.
 
-The candidates of a bag (:func:`variants`): the straight pinch, then the approach turned about the vertical by
-``+-turns_deg`` (the closing direction ``n`` rotated about the vertical through the lug's centre: the pads still
+The candidates of a bag (:func:`variants`), in the order of how much they change the pinch: the straight
+pinch, then the approach turned about the vertical by ``+-turns_deg`` (the closing direction ``n`` rotated about the vertical through the lug's centre: the pads still
 close on the lug's ends up to the tolerance of a 44 x 22 mm tab), then the pinch further in along the lug's
 strip (``g`` moved by ``insets`` towards the seal, the pads further onto the supported side of the lug), then
 both. The first that fits is the bag's pinch; :func:`rank` orders the bags (one that fits first, then a whole
@@ -38,9 +39,14 @@ bag, then the smaller change of pinch, then the fewer pixels of other objects in
 
 Memory (:class:`FailureMemory`): a pinch that failed (not held after the lift) is excluded for the pick's
 later trials: a candidate within ``exclude_distance`` and ``exclude_turn_deg`` of it is not tried again; where
-one pad slipped (only one pad touched the bag after the lift) the next pinch of that bag starts further in.
+one pad slipped (only one pad touched the bag after the lift) the next pinch of that bag starts further in;
+where a pad's descent stopped on an object above the lug (the force-controlled descent says which pad, and
+at what height), a disc of ``landing_radius`` about that pad's centre at that height is added to the height
+map of the later trials' checks (seen by touch where the sensor saw through), so the next pinch turns,
+moves in or shifts sideways (``shifts``, along the closing direction) away from it.
 
-No fit for any bag: :func:`push_plan` picks the bag whose best candidate is least blocked and a slide of
+No fit for any bag: the least blocked candidate is tried; where such a pinch has failed in the pick (the
+check was right), the next trial pushes first: :func:`push_plan` picks the bag whose best candidate is least blocked and a slide of
 ``push_distance`` along ``d = (g - c_b) / |g - c_b|`` (``c_b`` the centroid of the blocking points: away from
 what blocks the pads), pressed on the bag at ``push_in`` from its lug end along its axis.
 """
@@ -90,6 +96,11 @@ class FitConfig:
     turns_deg: tuple[float, ...] = (4.0, -4.0, 8.0, -8.0)
     insets: tuple[float, ...] = (0.003, 0.006)
     """Further in along the lug than the perceived grasp point, m (the 22 mm pad stays on a 20-22 mm lug)."""
+    shifts: tuple[float, ...] = (0.005, -0.005)
+    """Sideways along the closing direction, m."""
+    landing_radius: float = 0.008
+    """A pad that landed above the lug marks a disc of this radius at its height as blocked for the pick's
+    later trials, m."""
     exclude_distance: float = 0.005
     exclude_turn_deg: float = 8.0
     push_distance: float = 0.04
@@ -133,11 +144,13 @@ class Pinch:
     inset: float = 0.0
     reach: float = 0.0
     """How far in from the bag's far end along its axis the fingers reach (0: not known), m."""
+    shift: float = 0.0
+    """Sideways, along the closing direction (the lug stays between the pads: 12 mm to spare each side), m."""
 
     @property
     def change(self) -> float:
-        """How far from the perceived pinch (1 = a 4 degree turn or a 3 mm inset)."""
-        return abs(np.rad2deg(self.turn)) / 4.0 + self.inset / 0.003
+        """How far from the perceived pinch (1 = a 4 degree turn, a 3 mm inset or a 5 mm shift sideways)."""
+        return abs(np.rad2deg(self.turn)) / 4.0 + self.inset / 0.003 + abs(self.shift) / 0.005
 
 
 @dataclass
@@ -176,8 +189,11 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
         grown = near & ~own & (us >= inner - cfg.fill_radius) & (us <= outer + cfg.fill_radius) & (
             np.abs(v) <= along + cfg.fill_radius)
         h = _filled(hm, core, grown, cfg)
-        # the target's own points block only above its lug's top (a tilted lug's high side, its chamber)
-        too = h > lug_under + cfg.tolerance + np.where(own[core], cfg.lug_thickness, 0.0)
+        # the target's own points block only where a pad comes down (not in the strip it closes through, where
+        # a tilted lug's high end is what it pinches) and above the lug's top (its chamber, a fold)
+        own_core = own[core]
+        landing = us[core] >= cfg.opening / 2 - cfg.margin
+        too = (h > lug_under + cfg.tolerance + np.where(own_core, cfg.lug_thickness, 0.0)) & (~own_core | landing)
         need = max(cfg.min_points, int(np.ceil(cfg.min_share * core.sum())))
         high.append(int(too.sum()))
         if too.sum() >= need:
@@ -216,15 +232,17 @@ def variants(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, cfg: FitC
     out = []
     lug_axis = np.asarray(axis, float)[:2] / np.linalg.norm(axis[:2])
     outer = cfg.opening / 2 + cfg.pad + cfg.finger
+    n = np.asarray(closing, float)[:2] / np.linalg.norm(closing[:2])
     for inset in (0.0, *cfg.insets):
         inset = inset + first_inset
-        g = np.r_[point[:2] - inset * lug_axis, point[2]]
-        for turn in (0.0, *np.deg2rad(cfg.turns_deg)):
-            # the fingers' corner deepest into the bag: t_g + outer |sin(turn)| + half-width cos(turn)
-            reach = base_inset + inset + outer * abs(np.sin(turn)) + cfg.pad_half_width * np.cos(turn)
-            out.append(Pinch(g, _rotate(np.asarray(closing, float)[:2], turn), float(turn), float(inset),
-                             float(reach)))
-    out.sort(key=lambda p: (round(p.change, 6), p.turn != 0.0))  # at a tie, further in before turned
+        for shift in (0.0, *cfg.shifts):
+            g = np.r_[point[:2] - inset * lug_axis + shift * n, point[2]]
+            for turn in (0.0, *np.deg2rad(cfg.turns_deg)):
+                # the fingers' corner deepest into the bag: t_g + outer |sin(turn)| + half-width cos(turn)
+                reach = base_inset + inset + outer * abs(np.sin(turn)) + cfg.pad_half_width * np.cos(turn)
+                out.append(Pinch(g, _rotate(n, turn), float(turn), float(inset), float(reach), float(shift)))
+    # at a tie: further in before shifted before turned
+    out.sort(key=lambda p: (round(p.change, 6), p.turn != 0.0, p.shift != 0.0))
     return out
 
 
@@ -234,6 +252,30 @@ class FailureMemory:
 
     failed: list[Pinch] = field(default_factory=list)
     slipped_near: list[np.ndarray] = field(default_factory=list)
+    unfit_failures: int = 0
+    """Failed pinches that were tried though none fitted (the check was right): a push may follow."""
+    landings: list[tuple[np.ndarray, float]] = field(default_factory=list)
+    """Where a pad came down on something above the lug: (world x, y of the pad's centre, the height above
+    the support where it stopped)."""
+
+    def landed(self, pinch: Pinch, closing_used: np.ndarray, touched: list, height: float,
+               cfg: FitConfig = FitConfig()) -> None:
+        """Pads that stopped on an object above the lug (left pad on ``-closing_used``, right on ``+``)."""
+        n = np.asarray(closing_used, float)[:2] / np.linalg.norm(closing_used[:2])
+        for side, what in zip((-1.0, 1.0), touched):
+            if what is not None and what != "table":
+                self.landings.append((pinch.point[:2] + side * (cfg.opening / 2 + cfg.pad / 2) * n, float(height)))
+
+    def with_landings(self, hm: HeightMap, cfg: FitConfig = FitConfig()) -> HeightMap:
+        """The height map with each landing's disc added (instance -1: another object, seen by touch)."""
+        if not self.landings:
+            return hm
+        ring = np.stack(np.meshgrid(np.linspace(-1, 1, 7), np.linspace(-1, 1, 7)), -1).reshape(-1, 2)
+        disc = ring[np.hypot(ring[:, 0], ring[:, 1]) <= 1.0] * cfg.landing_radius
+        xy = np.concatenate([hm.xy] + [c + disc for c, _ in self.landings])
+        h = np.concatenate([hm.h] + [np.full(len(disc), z) for _, z in self.landings])
+        extra = len(xy) - len(hm.xy)
+        return HeightMap(xy, h, np.r_[hm.instance, np.full(extra, -1)], np.r_[hm.valid, np.ones(extra, bool)])
 
     def excluded(self, pinch: Pinch, cfg: FitConfig = FitConfig()) -> bool:
         for f in self.failed:
@@ -250,8 +292,9 @@ class FailureMemory:
         near = any(np.linalg.norm(p[:2] - point[:2]) < 0.03 for p in self.slipped_near)
         return cfg.insets[0] if near else 0.0
 
-    def learn(self, pinch: Pinch, contacts: list[bool] | None) -> None:
+    def learn(self, pinch: Pinch, contacts: list[bool] | None, fitted: bool = True) -> None:
         self.failed.append(pinch)
+        self.unfit_failures += 0 if fitted else 1
         if contacts is not None and sum(bool(c) for c in contacts) == 1:
             self.slipped_near.append(pinch.point)
 
@@ -262,6 +305,7 @@ def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightM
     """The bag's first candidate that fits and was not excluded (or None), the verdict of the one returned
     (the straight one's where none fits), how many were checked, and the least blocked candidate."""
     first = memory.first_inset(point, cfg)
+    hm = memory.with_landings(hm, cfg)
     tried, best, best_v, straight_v = 0, None, None, None
     for p in variants(point, closing, axis, cfg, first, base_inset):
         if memory.excluded(p, cfg) or p.reach > cfg.own_reach:

@@ -77,6 +77,24 @@ def pad_force(scene: GraspScene, data: mujoco.MjData) -> np.ndarray:
     return total
 
 
+def pads_touch(scene: GraspScene, data: mujoco.MjData) -> list[str | None]:
+    """What each pad (left, right) touches now: ``table``, ``object K`` (its index in the scene), or None."""
+    owner = {int(b): o.index for o in scene.others for b in [o.body]}
+    owner.update({int(b): bag.index for bag in scene.bags for b in bag.bodies})
+    out: list[str | None] = [None, None]
+    for k in range(data.ncon):
+        c = data.contact[k]
+        for i, pad in enumerate(scene.pad_geoms):
+            other = c.geom2 if c.geom1 == pad else c.geom1 if c.geom2 == pad else -1
+            if other < 0:
+                continue
+            if other == scene.table_geom:
+                out[i] = out[i] or "table"
+            elif int(scene.model.geom_bodyid[other]) in owner:
+                out[i] = f"object {owner[int(scene.model.geom_bodyid[other])]}"
+    return out
+
+
 def tcp_position(scene: GraspScene, data: mujoco.MjData) -> np.ndarray:
     site = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE)
     return data.site_xpos[site].copy()
@@ -88,13 +106,14 @@ class Guard:
     def __init__(self, scene: GraspScene, data: mujoco.MjData, cfg: PinchConfig) -> None:
         self.scene, self.data, self.cfg = scene, data, cfg
         self.force = np.zeros(3)
+        self.touched: list[str | None] = [None, None]
 
     def __call__(self) -> bool:
         if self.data.ncon == 0:
             return False
         f = pad_force(self.scene, self.data)
         if f[2] > self.cfg.contact_force or np.hypot(f[0], f[1]) > self.cfg.side_force:
-            self.force = f
+            self.force, self.touched = f, pads_touch(self.scene, self.data)
             return True
         return False
 
@@ -118,7 +137,7 @@ def guarded_down(planner: Planner, executor: Executor, point: np.ndarray, bottom
     executor.settle(0.05, step)
     tip = tcp_position(s, d)
     return {"contact": stopped is not None, "contact_z": float(tip[2]),
-            "contact_force_n": [float(v) for v in guard.force]}
+            "contact_force_n": [float(v) for v in guard.force], "pads_touch": guard.touched}
 
 
 def pinch(planner: Planner, executor: Executor, point: np.ndarray, closing: np.ndarray, support_z: float,
@@ -138,6 +157,7 @@ def pinch(planner: Planner, executor: Executor, point: np.ndarray, closing: np.n
         return None
     info = got
     info["expected_z"] = float(point[2])
+    info["closing_used"] = [float(v) for v in n[:2]]
     info["landed_high"] = bool(info["contact"] and info["contact_z"] > point[2] + cfg.high_contact)
     if info["landed_high"]:
         info["object_detected"] = False

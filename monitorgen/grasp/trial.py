@@ -98,7 +98,7 @@ class TrialConfig:
     check_fit: bool = True
     """False: the straight pinch of the free bag, no check (the former behaviour, for comparison)."""
     max_pushes: int = 1
-    """Pushes per trial where no pinch fits (each then re-perceives)."""
+    """Pushes per trial where no pinch fits and one tried so has failed in the pick (each then re-perceives)."""
 
 
 @dataclass
@@ -147,7 +147,8 @@ class Candidate:
                "too_high_points": None if v is None else list(v.high)}
         p = self.pinch or self.fallback
         if p is not None:
-            out.update(turn_deg=float(np.rad2deg(p.turn)), inset_mm=float(1000 * p.inset))
+            out.update(turn_deg=float(np.rad2deg(p.turn)), inset_mm=float(1000 * p.inset),
+                       shift_mm=float(1000 * p.shift))
         return out
 
 
@@ -367,7 +368,8 @@ class PickRunner:
                 if q is None:
                     break
                 continue
-            if best.fits or not isinstance(best.result, G.GraspPoint) or len(pushes) >= c.max_pushes:
+            if (best.fits or not isinstance(best.result, G.GraspPoint) or len(pushes) >= c.max_pushes
+                    or memory.unfit_failures == 0):  # push only once an unfit pinch has failed
                 break
             pushes.append(self._push(best))
             q = q_look
@@ -423,7 +425,10 @@ class PickRunner:
             s.park(d, held.index)
             self.executor.run([release], step)
         else:  # remember the failed pinch, let go and back off before the next look
-            memory.learn(chosen, hold_info.get("contacts"))
+            memory.learn(chosen, hold_info.get("contacts"), best.fits)
+            if info["landed_high"]:
+                memory.landed(chosen, np.array(info["closing_used"]), info["pads_touch"],
+                              info["contact_z"] - best.support_z, c.fit)
             self.executor.run([release, Segment(q_above, self.motion.move_time, FINGER_OPEN, "retract")], step)
             record["lug_moved_mm"] = float(1000 * np.linalg.norm(s.lug_position(d, target_bag) - lug_before))
         self.executor.settle(c.settle_time, step)
