@@ -208,7 +208,9 @@ def profile_step(step: Step, steps: int) -> dict:
     parts = attribute(prof.events())
     ms = {kind: {k: round(v / 1000 / steps, 1) for k, v in sorted(d.items(), key=lambda kv: -kv[1])}
           for kind, d in parts.items()}
-    return {"cpu_ms": ms, "step_wall_s_profiled": [round(w, 3) for w in walls]}
+    ops = sorted(prof.key_averages(), key=lambda a: -a.self_cpu_time_total)[:15]
+    top = {a.key: round(a.self_cpu_time_total / 1000 / steps, 1) for a in ops}
+    return {"cpu_ms": ms, "top_ops_self_cpu_ms": top, "step_wall_s_profiled": [round(w, 3) for w in walls]}
 
 
 def data_ms(config: TrainConfig, dataset: Path | None, n: int = 8) -> dict | None:
@@ -310,6 +312,7 @@ def _print_profile(result: dict) -> None:
     print(f"{'stage':16s} {'forward':>8s} {'backward':>9s}")
     for s in stages:
         print(f"{s:16s} {ms['forward'].get(s, 0):8.1f} {ms['backward'].get(s, 0):9.1f}")
+    print("operators by self CPU ms per step: " + ", ".join(f"{k} {v}" for k, v in result["profile"]["top_ops_self_cpu_ms"].items()))
     print(f"wall s per profiled step: {result['profile']['step_wall_s_profiled']}")
     if result.get("data_ms_per_image"):
         print("data ms per image (one thread): " + ", ".join(f"{k} {v}" for k, v in result["data_ms_per_image"].items()))
