@@ -7,9 +7,11 @@ pose folders (written under ``poses/.pose_XXXXX.tmp`` and renamed when complete)
 check against an existing capture are the format's (:mod:`monitorgen.formats.manifest`).
 Must not import the mask pipeline or the network (data flows one way: capture -> mask -> model).
 
-Determinism: pose ``i`` draws everything (objects, view, camera settings, textures, sensor noise) from
-streams spawned by ``numpy.random.default_rng([seed, i])``, so a pose's bytes depend only on the arguments
-and its index: a resumed capture equals an uninterrupted one, whatever thread ran which stage.
+Determinism: pose ``i`` draws everything (objects, view, camera settings, textures, sensor noise, and the
+designs of an object set's design families) from streams spawned by ``numpy.random.default_rng([seed, i])``,
+so a pose's bytes depend only on the arguments and its index: a resumed capture equals an uninterrupted one,
+whatever thread ran which stage. The designs come from the fifth child (:data:`DESIGN_STREAM`), drawn only
+for a set with families, so the other streams, and the bytes of a capture without families, are unchanged.
 
 Layout of OUT (see docs/capture.md)::
 
@@ -40,6 +42,8 @@ from .io import encode_image, read_json, replace_dir, write_json
 from .labels import LabelMap
 from .taxonomy import Taxonomy
 BLUE = np.array([0, 0, 255], np.uint8)
+DESIGN_STREAM = 4
+"""Which child of the pose's generator draws its designs (0-2: scene, textures, noise; 3: depth sensor)."""
 BLACK = np.array([0, 0, 0], np.uint8)
 
 
@@ -62,6 +66,10 @@ class PosePlan:
     textures: list[tuple[str, str, np.ndarray]]
     """(file stem, texture name, screen texture) per frame: blue, black, then the textured ones."""
     noise_rng: np.random.Generator
+    pool: tuple = ()
+    """The pool as this pose shows it: a family slot holds the design drawn for it (empty: the scene's pool)."""
+    designs: dict = field(default_factory=dict)
+    """Pool slot -> :class:`~monitorgen.scene.families.Design` drawn for the pose (family slots only)."""
 
 
 @dataclass
@@ -106,6 +114,7 @@ class PoseRenderer:
         from .render import SceneRenderer
         from .scene import SceneDescription
         from .scene.builder import build_scene
+        from .scene.designs import DesignSlots
         from .textures import texture_source
         from .viewpoints import ViewpointSampler
 
@@ -114,7 +123,9 @@ class PoseRenderer:
         """The object-set file (docs/objects.md): its train models are the pool (the manifest's ``object_set``)."""
         self.taxonomy: Taxonomy = self.object_set.taxonomy
         """The classes and parts of the object set (the manifest's ``taxonomy``; ids in the ground truth)."""
-        pool = self.object_set.train_pool()
+        slots = self.object_set.capture_slots()  # a design family's slot compiles its template
+        pool = tuple(asset for asset, _ in slots)
+        self.families = tuple(family for _, family in slots)
         th, tw = cfg.scene.texture_size
         self.textures = texture_source(cfg.texture_dir, max(th, tw))
         if cfg.cell == "tabletop":  # the tabletop cell (monitorgen.scene.surfaces): a real table, no monitor
@@ -127,6 +138,8 @@ class PoseRenderer:
             self.scene = build_scene(
                 SceneDescription(pool=pool, arm=cfg.scene.arm, texture_size=(th, tw), image_size=cfg.size)
             )
+        self.designs = DesignSlots(self.scene, self.families) if any(self.families) else None
+        """Rewrites the family slots' geoms for each pose's designs (None: a set without families)."""
         self.data = self.scene.make_data()
         self.renderer = SceneRenderer(self.scene, cfg.size, cfg.size, shadows=cfg.scene.shadows)
         self.viewpoints = ViewpointSampler(self.scene, cfg.viewpoints, cfg.size, cfg.size)
@@ -156,7 +169,9 @@ class PoseRenderer:
         cfg = self.cfg
         scene_rng, texture_rng, noise_rng = pose_rng(cfg.seed, index).spawn(3)
         scene = self.scene
-        placements = place_objects(scene.pool, cfg.scene.objects, scene.screen.centre,
+        designs = self.draw_designs(index)
+        pool = tuple(designs[s].asset if s in designs else a for s, a in enumerate(scene.pool))
+        placements = place_objects(pool, cfg.scene.objects, scene.screen.centre,
                                    cfg.scene.placement_half_extent, cfg.scene.overlap, cfg.scene.min_gap, scene_rng)
         view = self.viewpoints.sample(scene_rng)
         realism = cfg.realism.enabled
@@ -175,7 +190,15 @@ class PoseRenderer:
             sources.append((f"textured_{k:02d}", name, self._screen_texture(image)))
         if realism and cfg.cell == "monitor":  # the monitor's look, on every screen texture of the pose alike
             sources = [(stem, name, apply_screen_appearance(t, settings)) for stem, name, t in sources]
-        return PosePlan(index, placements, view, settings, sources, noise_rng)
+        return PosePlan(index, placements, view, settings, sources, noise_rng, pool, designs)
+
+    def draw_designs(self, index: int) -> dict:
+        """One design per family slot of pose ``index`` (slot order, from the pose's design stream); {} without
+        families."""
+        if self.designs is None:
+            return {}
+        rng = pose_rng(self.cfg.seed, index).spawn(DESIGN_STREAM + 1)[DESIGN_STREAM]
+        return {slot: family.sample(rng) for slot, family in enumerate(self.families) if family is not None}
 
     def draw(self, plan: PosePlan) -> PoseResult:
         from .render import intrinsics, world_T_camera
@@ -183,8 +206,10 @@ class PoseRenderer:
         cfg = self.cfg
         scene = self.scene
         placements, view, settings = plan.placements, plan.view, plan.settings
-        scene.pose_scene(self.data, view.joint_angles, placements)
         r = self.renderer
+        if self.designs is not None:
+            _upload_meshes(r, self.designs.apply(plan.designs))
+        scene.pose_scene(self.data, view.joint_angles, placements)
         if cfg.cell == "monitor":  # the tabletop's surface emits nothing (monitorgen.scene.surfaces)
             r.set_screen_emission(settings.screen_emission)
         r.update(self.data)
@@ -198,13 +223,15 @@ class PoseRenderer:
         pid = pose_id(plan.index)
         rel = f"{POSES_DIR}/{pid}"
         objects = []
+        pool = plan.pool or scene.pool
         for p in placements:
-            asset = scene.pool[p.slot]
+            asset = pool[p.slot]
             objects.append({
                 "class": asset.class_name, "class_id": asset.class_id, "instance": p.instance,
                 "asset": asset.name, "position": list(p.position), "quat_wxyz": list(p.quat_wxyz),
                 "yaw": p.yaw, "half_extent": [float(v) for v in asset.half_extent()],
                 **({"rest": p.rest} if asset.rest != "modelled" else {}),  # which rest pose (docs/objects.md)
+                **({"design": plan.designs[p.slot].record()} if p.slot in plan.designs else {}),
             })
         record = {
             "id": pid,
@@ -267,6 +294,18 @@ class PoseRenderer:
                 result.frames[stem] = apply_camera(image, result.settings, rng)
         result.developed = True
         return result
+
+
+def _upload_meshes(renderer, mesh_ids: list[int]) -> None:
+    """Send the meshes the pose's designs re-shaped (pillows) to the renderer's GL context; the
+    :class:`~monitorgen.render.SceneRenderer` draws through the ``mujoco.Renderer`` it holds."""
+    import mujoco  # lazy like this module's other GL-side imports (PoseRenderer checks the backend first)
+
+    inner = renderer._renderer
+    if inner._gl_context is not None:
+        inner._gl_context.make_current()
+    for mesh in mesh_ids:
+        mujoco.mjr_uploadMesh(renderer.model, inner._mjr_context, mesh)
 
 
 # --- writing, manifest, resume ------------------------------------------------------------------------

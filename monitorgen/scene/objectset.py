@@ -9,7 +9,9 @@ the file and the model; nothing is written. Plain data out: the builder never se
 
 The pools: a capture compiles :meth:`ObjectSet.train_pool` (the ``split = "train"`` models in file order,
 each ``copies`` times); the test sets :meth:`ObjectSet.testsets_pool` (the train pool, then the
-``split = "test"`` models likewise).
+``split = "test"`` models likewise). Design families (``[[families]]``, parsed by :mod:`.families`) add pool
+slots whose design the capture draws per pose (:meth:`ObjectSet.capture_slots`). A set may ``extends``
+another: it keeps that set's classes (so its ids), materials and models, and adds its own.
 
 A stated face ``a`` (an object axis, ``+z`` ... ``-x``) that should point up is the shortest-arc turn taking
 ``a`` onto ``+z``: ``q = normalise(1 + a . z, a x z)`` (half a turn about x for ``-z``).
@@ -28,7 +30,10 @@ import numpy as np
 
 from ..errors import MonitorgenError
 from ..taxonomy import NAME, NO_PART, Taxonomy, parse_taxonomy
+from .checks import SIZE_LENGTHS, is_number as _is_number, name as _name, no_unknown as _no_unknown, \
+    unit as _unit, vector as _vector
 from .description import IDENTITY, SCENES_DIR, GeomPart, Look, MeshShape, ObjectAsset, RestPose
+from .families import Design, Family, parse_family
 
 FORMAT = "monitorgen-objects"
 VERSION = 1
@@ -36,14 +41,13 @@ OBJECTS_DIR = SCENES_DIR / "objects"
 """The project's object sets: ``scenes/objects/NAME.toml`` is the short name ``NAME``."""
 DEFAULT_SET = "default"
 
-TOP_KEYS = {"format", "version", "name", "description", "stuff", "classes", "materials", "models", "require_models"}
+TOP_KEYS = {"format", "version", "name", "description", "stuff", "classes", "materials", "models", "require_models",
+            "extends", "base_train", "families"}
 CLASS_KEYS = {"parts", "description"}
 MATERIAL_KEYS = {"rgba", "specular", "shininess", "emission"}
 MODEL_KEYS = {"name", "class", "split", "copies", "rest", "geoms", "meshes"}
 GEOM_KEYS = {"name", "kind", "size", "pos", "quat", "material", "part", "film"}
 MESH_KEYS = {"name", "file", "group", "scale", "pos", "quat", "material", "part", "film"}
-SIZE_LENGTHS = {"box": 3, "ellipsoid": 3, "pillow": 3, "capsule": 2, "cylinder": 2, "sphere": 1}
-"""The primitives a file may name (``description.GEOM_KINDS`` but ``mesh``) and their sizes' lengths."""
 FACES = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0), "+z": (0, 0, 1), "-z": (0, 0, -1)}
 MODELLED_TOLERANCE = 0.001
 """How far (m) a ``rest = "modelled"`` object's lowest point may lie from z = 0."""
@@ -52,7 +56,9 @@ MAX_COPIES = 64
 
 @dataclass(frozen=True)
 class ObjectSet:
-    """The parsed file: its taxonomy, materials and models (``copies[i]`` instances of ``models[i]``)."""
+    """The parsed file: its taxonomy, materials and models (``copies[i]`` instances of ``models[i]``), and its
+    design families (``family_copies[i]`` pool slots of ``families[i]``, each showing a design drawn per pose).
+    A set that ``extends`` another keeps that one as ``base``, and its own name as ``own_name``."""
 
     path: Path
     sha256: str
@@ -61,17 +67,30 @@ class ObjectSet:
     models: tuple[ObjectAsset, ...]
     copies: tuple[int, ...]
     description: str = ""
+    families: tuple[Family, ...] = ()
+    family_copies: tuple[int, ...] = ()
+    own_name: str = ""
+    base: "ObjectSet | None" = None
 
     @property
     def name(self) -> str:
-        return self.taxonomy.name
+        return self.own_name or self.taxonomy.name
 
     def _pool(self, split: str) -> tuple[ObjectAsset, ...]:
         return tuple(m for m, n in zip(self.models, self.copies) if m.split == split for _ in range(n))
 
     def train_pool(self) -> tuple[ObjectAsset, ...]:
-        """What a capture compiles: the train models in file order, each ``copies`` times."""
-        return self._pool("train")
+        """What a capture compiles: the train models in file order, each ``copies`` times, then each family's
+        nominal design ``copies`` times (what a consumer that draws no designs places: the test sets, the
+        grasp; the capture draws a design per pose instead, :meth:`capture_slots`)."""
+        nominal = tuple(f.nominal().asset for f, n in zip(self.families, self.family_copies) for _ in range(n))
+        return self._pool("train") + nominal
+
+    def capture_slots(self) -> tuple[tuple[ObjectAsset, Family | None], ...]:
+        """The capture's pool slot by slot: a train model and None, or a family's template (every geom any of
+        its designs has; :attr:`Family.template`) and the family, in :meth:`train_pool`'s order."""
+        fixed = tuple((m, None) for m in self._pool("train"))
+        return fixed + tuple((f.template, f) for f, n in zip(self.families, self.family_copies) for _ in range(n))
 
     def test_pool(self) -> tuple[ObjectAsset, ...]:
         """The unseen variants (``split = "test"``), each ``copies`` times."""
@@ -92,9 +111,19 @@ class ObjectSet:
                 return m
         raise MonitorgenError(f"{self.path}: no model named {name!r}")
 
+    def family(self, name: str) -> Family:
+        for f in self.families:
+            if f.name == name:
+                return f
+        raise MonitorgenError(f"{self.path}: no family named {name!r}")
+
     def record(self) -> dict[str, Any]:
-        """What a manifest records of the set: its name, file name and content hash."""
-        return {"name": self.name, "file": self.path.name, "sha256": self.sha256}
+        """What a manifest records of the set: its name, file name and content hash (of a set that extends
+        another: of both files), and the set it extends."""
+        out: dict[str, Any] = {"name": self.name, "file": self.path.name, "sha256": self.sha256}
+        if self.base is not None:
+            out["extends"] = self.base.record()
+        return out
 
 
 def check_same_set(recorded: Any, current: ObjectSet, where: str) -> None:
@@ -170,61 +199,109 @@ def parse_object_set(doc: Mapping[str, Any], path: Path, digest: str = "") -> Ob
     if version > VERSION:
         raise MonitorgenError(f"{where}: version {version} is newer than this monitorgen reads ({VERSION})")
     _no_unknown(doc, TOP_KEYS, where)
-    taxonomy = parse_taxonomy(doc, where)
-    for cname, table in doc["classes"].items():
-        _no_unknown(table, CLASS_KEYS, f"{where}: classes.{cname}")
+    base = _base(doc, path, where)
+    if base is None:
+        taxonomy = parse_taxonomy(doc, where)
+        for cname, table in doc["classes"].items():
+            _no_unknown(table, CLASS_KEYS, f"{where}: classes.{cname}")
+        materials = _materials(doc.get("materials"), where)
+        models, copies = [], []
+        families, family_copies = [], []
+    else:
+        taxonomy, materials, models, copies, families, family_copies = _inherited(doc, base, where)
+        digest = hashlib.sha256(f"{digest}:{base.sha256}".encode()).hexdigest()
     require = doc.get("require_models", True)
     if not isinstance(require, bool):
         raise MonitorgenError(f"{where}: require_models must be true or false")
-    materials = _materials(doc.get("materials"), where)
-    models_doc = doc.get("models")
-    if not isinstance(models_doc, list) or not models_doc:
+    models_doc = doc.get("models", [] if base is not None or "families" in doc else None)
+    if not isinstance(models_doc, list) or (not models_doc and base is None and "families" not in doc):
         raise MonitorgenError(f"{where}: no [[models]]: an object set needs at least one model")
-    models, copies = [], []
     for i, m in enumerate(models_doc):
         asset, n = _model(m, i, taxonomy, materials, path.parent, where)
         if asset.name in (a.name for a in models):
             raise MonitorgenError(f"{where}: duplicate model {asset.name!r}")
         models.append(asset)
         copies.append(n)
-    trained = {a.class_name for a in models if a.split == "train"}
+    _families(doc.get("families", []), taxonomy, materials, models, families, family_copies, where)
+    trained = {a.class_name for a in models if a.split == "train"} | {f.class_name for f in families}
     missing = [c for c in taxonomy.things if c not in trained]
     if missing and require:
         raise MonitorgenError(f"{where}: class {missing[0]!r} has no train model (every thing class needs one)")
     if not trained:
         raise MonitorgenError(f"{where}: no train model")
     desc = doc.get("description", "")
-    return ObjectSet(path, digest, taxonomy, tuple(materials.items()), tuple(models), tuple(copies), str(desc))
+    own_name = "" if base is None else _name(doc.get("name", path.stem), "name", where)
+    return ObjectSet(path, digest, taxonomy, tuple(materials.items()), tuple(models), tuple(copies), str(desc),
+                     tuple(families), tuple(family_copies), own_name, base)
 
 
-def _no_unknown(table: Any, allowed: set[str], where: str) -> None:
-    if not isinstance(table, Mapping):
-        raise MonitorgenError(f"{where}: must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise MonitorgenError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(allowed))})")
+_EXTENDING: list[str] = []
+"""The files being loaded through ``extends`` (a file that extends itself, at any depth, is refused)."""
 
 
-def _name(value: Any, what: str, where: str) -> str:
-    if not isinstance(value, str) or not NAME.match(value):
-        raise MonitorgenError(f"{where}: {what} {value!r} must be lower-case letters, digits and _")
-    return value
+def _base(doc: Mapping[str, Any], path: Path, where: str) -> ObjectSet | None:
+    """The set named by ``extends`` (a short name, or a path relative to this file's folder), or None."""
+    value = doc.get("extends")
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value:
+        raise MonitorgenError(f"{where}: extends must name an object set (a short name or a path)")
+    target = resolve_objects(value)
+    if not target.is_absolute() and ("/" in value or value.endswith(".toml")):
+        target = path.parent / target
+    key = str(target.resolve())
+    if key == str(path.resolve()) or key in _EXTENDING:
+        raise MonitorgenError(f"{where}: extends {value!r}, which extends this file again")
+    _EXTENDING.append(str(path.resolve()))
+    try:
+        return load_object_set(target)
+    finally:
+        _EXTENDING.pop()
 
 
-def _unit(value: Any, key: str, where: str) -> float:
-    if not _is_number(value) or not 0.0 <= float(value) <= 1.0:
-        raise MonitorgenError(f"{where}: {key} must be a number in [0, 1], got {value!r}")
-    return float(value)
+def _inherited(doc: Mapping[str, Any], base: ObjectSet, where: str) -> tuple:
+    """What a set that ``extends`` ``base`` starts from: its taxonomy (the ids stay the base's), its materials
+    plus this file's, its models (its train models only with ``base_train = true``) and its families."""
+    if "classes" in doc or "stuff" in doc:
+        raise MonitorgenError(f"{where}: a set that extends another has its classes (and ids); "
+                              "remove classes and stuff")
+    keep = doc.get("base_train", True)
+    if not isinstance(keep, bool):
+        raise MonitorgenError(f"{where}: base_train must be true or false")
+    materials = dict(base.materials)
+    if "materials" in doc:
+        own = _materials(doc["materials"], where)
+        dup = next((m for m in own if m in materials), None)
+        if dup is not None:
+            raise MonitorgenError(f"{where}: material {dup!r} is already one of {base.name!r}'s")
+        materials.update(own)
+    kept = [(m, n) for m, n in zip(base.models, base.copies) if keep or m.split == "test"]
+    families = list(base.families) if keep else []
+    family_copies = list(base.family_copies) if keep else []
+    return (base.taxonomy, materials, [m for m, _ in kept], [n for _, n in kept], families, family_copies)
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _vector(value: Any, n: int, key: str, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list) or len(value) != n or not all(_is_number(v) for v in value):
-        raise MonitorgenError(f"{where}: {key} must be a list of {n} numbers, got {value!r}")
-    return tuple(float(v) for v in value)
+def _families(doc: Any, taxonomy: Taxonomy, materials: dict[str, Look], models: list[ObjectAsset],
+              families: list[Family], copies: list[int], where: str) -> None:
+    """Parse ``[[families]]`` into ``families`` / ``copies``; their designs keep away from the test models."""
+    if not isinstance(doc, list):
+        raise MonitorgenError(f"{where}: families must be an array of tables ([[families]])")
+    avoid = tuple(m for m in models if m.split == "test")
+    for i, table in enumerate(doc):
+        label = table.get("name") if isinstance(table, Mapping) else None
+        w = f"{where}: family {label!r}"
+        rest_value = table.get("rest", "modelled") if isinstance(table, Mapping) else "modelled"
+        if isinstance(rest_value, Mapping) and "drop" in rest_value:
+            raise MonitorgenError(f"{w}: a family's designs rest as modelled or on stated faces, not by a drop")
+        rest, rests = _rest(rest_value, None, w)
+        family = parse_family(table, i, taxonomy, materials, rest, rests, avoid, where)
+        n = table.get("copies", 1)
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_COPIES:
+            raise MonitorgenError(f"{w}: copies must be an integer in 1..{MAX_COPIES}, got {n!r}")
+        if family.name in {m.name for m in models} | {f.name for f in families}:
+            raise MonitorgenError(f"{where}: family {family.name!r} has the name of another model or family")
+        families.append(family)
+        copies.append(n)
 
 
 def _materials(doc: Any, where: str) -> dict[str, Look]:
@@ -397,7 +474,7 @@ def face_quat(face: str) -> tuple[float, float, float, float]:
     return tuple(float(v) for v in q)  # type: ignore[return-value]
 
 
-def _rest(value: Any, asset: ObjectAsset, where: str) -> tuple[str, tuple[RestPose, ...]]:
+def _rest(value: Any, asset: ObjectAsset | None, where: str) -> tuple[str, tuple[RestPose, ...]]:
     if value == "modelled":
         return "modelled", ()
     hint = 'rest must be "modelled", { faces = ["+z", ...] } or { drop = true }'
@@ -421,6 +498,7 @@ def _rest(value: Any, asset: ObjectAsset, where: str) -> tuple[str, tuple[RestPo
             raise MonitorgenError(f"{where}: rest seconds must lie in 0.1..30, got {seconds!r}")
         from .drop import settle
 
+        assert asset is not None  # a family's rest is checked for drops before
         return "drop", settle(asset, tries, float(seconds), where)
     raise MonitorgenError(f"{where}: {hint}, got {dict(value)!r}")
 
@@ -430,5 +508,5 @@ def model_asset(name: str, objects: str | Path = DEFAULT_SET) -> ObjectAsset:
     return load_object_set(objects).model(name)
 
 
-__all__ = ["DEFAULT_SET", "FORMAT", "OBJECTS_DIR", "ObjectSet", "VERSION", "face_quat", "load_object_set",
+__all__ = ["DEFAULT_SET", "Design", "FORMAT", "Family", "OBJECTS_DIR", "ObjectSet", "VERSION", "face_quat", "load_object_set",
            "model_asset", "parse_object_set", "resolve_objects", "short_name"]
