@@ -98,8 +98,9 @@ class SceneConfig:
     objects_set: str = "default"
     """The object set (docs/objects.md): a path to an object-set file (``--objects FILE``), or the short name
     ``NAME`` of ``scenes/objects/NAME.toml`` (``--objects-set NAME``): ``default``, ``bag_b`` (the second
-    transfusion-bag design; mask it with ``--parts`` its spec, ``bag_b.toml``), ``film_050`` ... The capture
-    compiles its train models. In the capture's arguments only when not ``default``, as the short name of a
+    transfusion-bag design; mask it with ``--parts`` its spec, ``bag_b.toml``), ``families`` (the default's
+    classes from design families, one design drawn per object and pose: docs/objects.md, "Design families"),
+    ``film_050`` ... The capture compiles its train models (and its families' slots). In the capture's arguments only when not ``default``, as the short name of a
     file in ``scenes/objects/``, else the file's absolute path; the manifest records the file's sha256."""
 
     def object_set(self):

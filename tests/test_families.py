@@ -85,6 +85,16 @@ def test_drawn_designs_rest_on_the_screen_and_keep_their_parts(families):
                                                                                               "other")}
 
 
+def test_the_docs_family_example_loads(tmp_path):
+    text = (Path(__file__).resolve().parents[1] / "docs" / "objects.md").read_text()
+    section = text[text.index("### A family"):]
+    start = section.index("```toml") + len("```toml")
+    example = section[start: section.index("```", start)]
+    objects = _set(tmp_path, 'format = "monitorgen-objects"\nversion = 1\nextends = "default"\n' + example)
+    design = objects.family("bottle_family").sample(np.random.default_rng(0))
+    assert {g.name for g in design.asset.geoms} <= {"body", "label", "cap"}
+
+
 # --- the unseen variants stay out -------------------------------------------------------------------------
 
 
