@@ -112,9 +112,10 @@ def batch_from(config: TrainConfig, dataset: Path | None, seed: int = 0):
     return [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes], None, "synthetic scenes"
 
 
-BENCH_KEYS = {"bench.roi_align": ("torchvision", "sampled")}
+BENCH_KEYS = {"bench.roi_align": ("torchvision", "sampled"), "bench.optimizer": ("loop", "fused")}
 """Overrides the benchmark itself applies (not config fields): ``bench.roi_align=torchvision`` pools with
-torchvision's own ``roi_align`` in training too (the kernel :mod:`model.heads.roi_align` replaces)."""
+torchvision's own ``roi_align`` in training too (the kernel :mod:`model.heads.roi_align` replaces);
+``bench.optimizer=loop`` steps AdamW tensor by tensor and clips without foreach (the engine's former step)."""
 
 
 def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -142,6 +143,11 @@ class Step:
                 pool.__class__ = MultiScaleRoIAlign
         self.net.part_loss = PartLoss(config.part_class_balance, config.part_lovasz_weight)
         self.optimizer = build_optimizer(self.net, config)
+        self.foreach = (bench or {}).get("bench.optimizer") != "loop"
+        if not self.foreach:
+            groups = [{"params": g["params"], "lr": g["lr"]} for g in self.optimizer.param_groups]
+            self.optimizer = torch.optim.AdamW(groups, lr=config.lr, betas=config.betas,
+                                               weight_decay=config.weight_decay, foreach=False)
         self.config = config
         self.images, self.targets = images, targets
 
@@ -154,7 +160,8 @@ class Step:
         with record_function(SCOPE + "optimizer"):
             if self.config.grad_clip_norm is not None:
                 torch.nn.utils.clip_grad_norm_(
-                    [p for g in self.optimizer.param_groups for p in g["params"]], self.config.grad_clip_norm)
+                    [p for g in self.optimizer.param_groups for p in g["params"]], self.config.grad_clip_norm,
+                    foreach=self.foreach)
             self.optimizer.step()
         return time.perf_counter() - t0
 

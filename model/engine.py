@@ -237,7 +237,8 @@ def build_optimizer(net: torch.nn.Module, config: TrainConfig) -> torch.optim.Op
     elif backbone:
         for p in backbone:
             p.requires_grad_(False)
-    return torch.optim.AdamW(groups, lr=config.lr, betas=config.betas, weight_decay=config.weight_decay)
+    # fused: one vectorised kernel over all tensors (the same update to rounding) instead of ~10 small ops each
+    return torch.optim.AdamW(groups, lr=config.lr, betas=config.betas, weight_decay=config.weight_decay, fused=True)
 
 
 def lr_factor(step: int, total: int, warmup: int, final: float) -> float:
@@ -499,7 +500,7 @@ def train_one_epoch(net, optimizer, scheduler, scaler, loader, device, config: T
             if config.grad_clip_norm is not None:
                 scaler.unscale_(optimizer)
                 torch.nn.utils.clip_grad_norm_(
-                    [p for g in optimizer.param_groups for p in g["params"]], config.grad_clip_norm)
+                    [p for g in optimizer.param_groups for p in g["params"]], config.grad_clip_norm, foreach=True)
             scaler.step(optimizer)
             scaler.update()
             scheduler.step()

@@ -60,7 +60,9 @@ class TrainConfig:
         device: ``"auto"`` (CUDA if available), ``"cpu"`` or ``"cuda"``.
         num_workers: DataLoader worker processes (0: load in the training process).
         prefetch: with ``num_workers = 0``, load the next batch in a background thread while the current step
-            runs (the same batches in the same order: every item's augmentation has its own seeded stream).
+            runs (the same batches in the same order: every item's augmentation has its own seeded stream). Off
+            by default: on 2 busy cores the thread slowed training (1.42-1.55 against 1.75-1.78 images/s) and
+            two runs of one seed ended 20 steps at different losses (4.130, 4.159), so it is not bit-reproducible.
         val_every: validate every this many epochs (and after the last).
         val_fusion: the fusion variant scored during validation (``M_B``, ``M_C``, ``M_T``, ``M_P``).
         val_max_images: validate on at most this many val images (None: all).
@@ -94,7 +96,7 @@ class TrainConfig:
     amp: bool = True
     device: str = "auto"
     num_workers: int = 0
-    prefetch: bool = True
+    prefetch: bool = False
     val_every: int = 1
     val_fusion: str = "M_P"
     val_max_images: int | None = None
