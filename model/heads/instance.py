@@ -3,8 +3,7 @@
 * RPN: torchvision's ``AnchorGenerator`` and ``RegionProposalNetwork`` with a depthwise separable RPN head
   (EfficientPS replaces Mask R-CNN's standard convs by separable ones; a full 3 x 3 conv over the stride-4
   level would cost more than the backbone on CPU).
-* RoI heads: torchvision's ``RoIHeads`` with ``MultiScaleRoIAlign`` over the four FPN levels (in training
-  computed by bilinear sampling, :mod:`model.heads.roi_align`: the same values, a faster backward), ``TwoMLPHead`` +
+* RoI heads: torchvision's ``RoIHeads`` with ``MultiScaleRoIAlign`` over the four FPN levels, ``TwoMLPHead`` +
   ``FastRCNNPredictor`` for boxes, and a mask head of depthwise separable 3 x 3 convs at 14 x 14 feeding
   ``MaskRCNNPredictor`` (transposed conv x2, 1 x 1 conv -> 28 x 28 mask logits per class).
 * Proposal and detection counts are sized for scenes with a few objects (see the config): torchvision's COCO
@@ -27,9 +26,9 @@ from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHe
 from torchvision.models.detection.image_list import ImageList
 from torchvision.models.detection.mask_rcnn import MaskRCNNPredictor
 from torchvision.models.detection.roi_heads import RoIHeads
+from torchvision.ops import MultiScaleRoIAlign
 
 from ..layers import SeparableConv
-from .roi_align import SampledMultiScaleRoIAlign
 from .rpn import TopKFirstRPN
 
 LEVELS = ["0", "1", "2", "3"]
@@ -138,9 +137,8 @@ class InstanceHead(nn.Module):
             post_nms_top_n={"training": rpn_post_nms_top_n_train, "testing": rpn_post_nms_top_n_test},
             nms_thresh=rpn_nms_thresh,
         )
-        # torchvision's MultiScaleRoIAlign; in training it pools by bilinear sampling (same values, faster backward)
-        box_pool = SampledMultiScaleRoIAlign(featmap_names=LEVELS, output_size=7, sampling_ratio=2)
-        mask_pool = SampledMultiScaleRoIAlign(featmap_names=LEVELS, output_size=14, sampling_ratio=2)
+        box_pool = MultiScaleRoIAlign(featmap_names=LEVELS, output_size=7, sampling_ratio=2)
+        mask_pool = MultiScaleRoIAlign(featmap_names=LEVELS, output_size=14, sampling_ratio=2)
         self.roi_heads = RoIHeads(
             box_roi_pool=box_pool,
             box_head=TwoMLPHead(in_channels * 7 * 7, box_representation_size),

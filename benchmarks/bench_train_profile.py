@@ -1,7 +1,7 @@
 """Where a training step's time goes, per stage, and A/B variants of the step timed in the same run.
 
-``python -m benchmarks.train_profile [--dataset DS] [--variant NAME=KEY=VALUE[,KEY=VALUE]]... [--steps N]``
-(``make bench`` runs it through ``benchmarks.bench_train``). One step is one optimiser step of the engine at
+``python -m benchmarks train_profile`` (in ``make bench``: the profile and the default variants below) or
+``python -m benchmarks.bench_train_profile [--dataset DS] [--variant NAME=KEY=VALUE[,KEY=VALUE]]... [--steps N]``. One step is one optimiser step of the engine at
 ``make train``'s config (configs/default.toml: batch 4 at 320 px, 2 threads): forward, loss, backward, gradient
 clipping, AdamW. The batch is real: augmented images of ``make train``'s dataset (``out/train/dataset``) when it
 exists, synthetic scenes (model.synthetic) otherwise: the RoI heads' cost depends on the number of objects.
@@ -24,8 +24,6 @@ is the median of per-round ratios, so a drift in the machine's speed hits all al
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 from collections import defaultdict
@@ -34,7 +32,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch.profiler import ProfilerActivity, profile, record_function
-from torchvision.ops import MultiScaleRoIAlign
 
 from model.data import TrainSet, collate
 from model.efficientpps import EfficientPPS
@@ -43,6 +40,9 @@ from model.losses import PartLoss
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
 from model.train_config import TrainConfig, load_config
+from monitorgen.io import write_json
+
+from benchmarks.results import write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "configs" / "default.toml"
@@ -64,6 +64,12 @@ STAGES = (
     ("roi_mask_head", "instance_head.roi_heads.mask_predictor"),
 )
 SCOPE = "stage::"
+DEFAULT_VARIANTS = [
+    "freeze1=model.freeze_at=1",
+    "freeze2=model.freeze_at=2",
+    "per_tensor_adamw=bench.optimizer=loop",
+]
+"""``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster)."""
 
 
 def _module(net: torch.nn.Module, path: str) -> torch.nn.Module | None:
@@ -112,10 +118,9 @@ def batch_from(config: TrainConfig, dataset: Path | None, seed: int = 0):
     return [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes], None, "synthetic scenes"
 
 
-BENCH_KEYS = {"bench.roi_align": ("torchvision", "sampled"), "bench.optimizer": ("loop", "fused")}
-"""Overrides the benchmark itself applies (not config fields): ``bench.roi_align=torchvision`` pools with
-torchvision's own ``roi_align`` in training too (the kernel :mod:`model.heads.roi_align` replaces);
-``bench.optimizer=loop`` steps AdamW tensor by tensor and clips without foreach (the engine's former step)."""
+BENCH_KEYS = {"bench.optimizer": ("loop", "fused")}
+"""Overrides the benchmark itself applies (not config fields): ``bench.optimizer=loop`` steps AdamW tensor by
+tensor and clips without foreach (the engine's former step)."""
 
 
 def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -137,10 +142,6 @@ class Step:
     def __init__(self, config: TrainConfig, images, targets, taxonomy, bench: dict[str, str] | None = None) -> None:
         torch.manual_seed(0)
         self.net = EfficientPPS(config.model, taxonomy=taxonomy).train()
-        if (bench or {}).get("bench.roi_align") == "torchvision":
-            heads = self.net.instance_head.roi_heads
-            for pool in (heads.box_roi_pool, heads.mask_roi_pool):
-                pool.__class__ = MultiScaleRoIAlign
         self.net.part_loss = PartLoss(config.part_class_balance, config.part_lovasz_weight)
         self.optimizer = build_optimizer(self.net, config)
         self.foreach = (bench or {}).get("bench.optimizer") != "loop"
@@ -282,10 +283,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dataset", type=Path, default=DEFAULT_DATASET)
     p.add_argument("--steps", type=int, default=3, help="profiled steps (after one warm-up)")
     p.add_argument("--rounds", type=int, default=4, help="A/B rounds (one step of each variant per round)")
-    p.add_argument("--variant", action="append", default=[], help="NAME=KEY=VALUE[,KEY=VALUE]: an A/B variant")
+    p.add_argument("--variant", action="append", default=None,
+                   help="NAME=KEY=VALUE[,KEY=VALUE]: an A/B variant (default: the speed-ups of DEFAULT_VARIANTS)")
     p.add_argument("--threads", type=int, default=THREADS, help="torch intra-op threads (make train: 2)")
     p.add_argument("--no-profile", action="store_true")
-    p.add_argument("--out", type=Path, default=Path(os.environ.get("BENCH_RESULTS", "out/bench")) / "train_profile.json")
+    p.add_argument("--out", type=Path, default=None, help="also write the figures here (JSON)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     config = load_config(args.config)
@@ -298,15 +300,21 @@ def main(argv: list[str] | None = None) -> int:
         result["profile"] = profile_step(Step(config, images, targets, taxonomy), args.steps)
         result["data_ms_per_image"] = data_ms(config, dataset)
         _print_profile(result)
-    variants = dict(_parse_variant(v) for v in args.variant)
+    variants = dict(_parse_variant(v) for v in (DEFAULT_VARIANTS if args.variant is None else args.variant))
     if variants:
         result["ab"] = ab(variants, args.config, dataset, args.rounds)
         for name, r in result["ab"].items():
             print(f"{name:24s} step {r['step_s']:6.3f} s  {r['images_per_s']:5.2f} images/s  "
                   f"x{r['speedup_vs_baseline']:.2f} vs baseline  {','.join(r['overrides'])}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1) + "\n")
-    print(f"wrote {args.out}")
+    if "ab" in result:
+        result["train_step_speedup_freeze2"] = result["ab"].get("freeze2", {}).get("speedup_vs_baseline")
+        result["train_step_s"] = result["ab"]["baseline"]["step_s"]
+    written = write_results("train_profile", result)
+    if args.out is not None:
+        write_json(args.out, result)
+        written = args.out
+    if written is not None:
+        print(f"wrote {written}")
     return 0
 
 
