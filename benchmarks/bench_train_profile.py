@@ -67,6 +67,7 @@ SCOPE = "stage::"
 DEFAULT_VARIANTS = [
     "freeze1=model.freeze_at=1",
     "freeze2=model.freeze_at=2",
+    "nchw=model.channels_last=false",
     "per_tensor_adamw=bench.optimizer=loop",
 ]
 """``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster)."""
