@@ -1,12 +1,20 @@
-"""make bench's own logic: ratios of interleaved rounds, bench.json's headline figures and goals, the mask's I/O floor."""
+"""make bench's own logic: ratios of interleaved rounds, bench.json's headline figures and goals, the mask's I/O floor,
+the training peers' steps and their targets."""
 
 import json
 import math
+from types import SimpleNamespace
+
+import torch
 
 import benchmarks.__main__ as bench_main
 from benchmarks.bench_mask import time_captures
 from benchmarks.bench_peers import ratio, rounds
+from benchmarks.bench_train_peers import (EfficientPPSStep, changed_fraction, failures, maskrcnn_step, maskrcnn_targets,
+                                          thing_classes, trainable, yolo_batch)
 from benchmarks.results import write_results
+from benchmarks.bench_train_profile import DEFAULT_CONFIG, batch_from
+from model.train_config import load_config
 
 
 def test_ratio_is_the_median_of_per_round_ratios_and_none_without_a_peer():
@@ -57,3 +65,50 @@ def test_mask_floor_is_timed_per_pose_on_a_real_capture(tmp_path):
     assert 0 < median <= slowest and floor > 0 and math.isfinite(mask_vs_floor)
     assert mask_vs_floor > 1  # the 8 mask steps cost more than reading and decoding their two frames
     assert len(time_captures([cap], repeats=1)) == 2  # without floor: (median, slowest), as bench_capture had it
+
+
+def test_training_peers_steps_train_on_the_batchs_instances_at_a_tiny_size():
+    config = load_config(DEFAULT_CONFIG, ["model.input_size=64", "batch_size=1", "model.pretrained=false"])
+    images, targets, taxonomy, _ = batch_from(config, None)
+    things = thing_classes(taxonomy)
+    # Mask R-CNN samples fewer RoIs than its 512 per image here: the same step and targets in a fraction of the time.
+    # YOLO11n-seg's step needs ultralytics, outside the test extra: bench_train_peers checks it in make bench.
+    steps = {"efficientpps": EfficientPPSStep(config, images, targets, taxonomy),
+             "maskrcnn_r50_fpn": maskrcnn_step(images, targets, things, box_batch_size_per_image=64,
+                                               rpn_post_nms_top_n_train=200)}
+    changed = {}
+    for name, step in steps.items():
+        before = trainable(step.model)
+        step()
+        changed[name] = changed_fraction(before, step.model)
+        assert math.isfinite(step.loss) and step.loss > 0, name
+        assert changed[name] > 0.9, name
+    assert failures(steps, changed) == []
+    assert len(failures({"x": SimpleNamespace(loss=math.nan)}, {"x": 0.2})) == 2  # a NaN loss, a frozen network
+
+
+def test_peer_targets_keep_each_instance_with_its_class_box_and_mask():
+    masks = torch.zeros(2, 16, 16, dtype=torch.uint8)
+    masks[0, 0:4, 0:4] = 1  # a small instance of class 4
+    masks[1, 8:16, 4:12] = 1  # a larger one of class 2
+    target = {"boxes": torch.tensor([[0.0, 0.0, 4.0, 4.0], [4.0, 8.0, 12.0, 16.0]]), "labels": torch.tensor([4, 2]),
+              "masks": masks}
+    yolo = yolo_batch([torch.rand(3, 16, 16)], [target], (2, 3, 4))
+    assert yolo["img"].shape == (1, 3, 16, 16) and yolo["batch_idx"].tolist() == [0.0, 0.0]
+    assert yolo["cls"].ravel().tolist() == [0.0, 2.0]  # the larger first, classes numbered among the things
+    assert torch.allclose(yolo["bboxes"], torch.tensor([[0.5, 0.75, 0.5, 0.5], [0.125, 0.125, 0.25, 0.25]]))
+    assert yolo["masks"].shape == (1, 4, 4)  # a quarter of the size, instance i marked i + 1
+    assert yolo["masks"][0, 3, 2] == 1 and yolo["masks"][0, 0, 0] == 2 and (yolo["masks"] > 0).sum() == 5
+    rcnn = maskrcnn_targets([target], (2, 3, 4))[0]
+    assert rcnn["labels"].tolist() == [3, 1] and torch.equal(rcnn["boxes"], target["boxes"])  # 0 is background
+    assert torch.equal(rcnn["masks"], masks)
+
+
+def test_bench_json_carries_the_training_step_ratios(tmp_path, capsys):
+    (tmp_path / "train_peers.json").write_text(json.dumps({"train_step_vs_yolo11n_seg": 1.7,
+                                                           "train_step_vs_maskrcnn_r50_fpn": 0.4}))
+    bench = bench_main.collect(tmp_path, {"cpus": 2, "load_average_start": [1.0, 1.0, 1.0]})
+    assert bench["figures"]["train_step_vs_maskrcnn_r50_fpn"] == 0.4
+    bench_main.print_table(bench)
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.strip()}
+    assert lines["train_step_vs_yolo11n_seg"].endswith("MISSED")
