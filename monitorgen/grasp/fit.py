@@ -21,7 +21,11 @@ w/2 + pad + finger`` (``sweep``: the pads close inwards to the lug's edge, ``lug
 close through counts too) and ``|v| <= pad_half_width``, each grown by ``margin``. The target's own points count
 only where a pad comes down (``|u| >= w/2 - margin``, not the strip it closes through, where a tilted lug's
 high end is what it pinches) and only above its lug's top (``h_lug + lug_thickness``: its chamber, a fold; its
-welded rim is a thin film that folds under a pad), and are not filled.
+welded rim is a thin film that folds under a pad), and are not filled. Right under a pad and its finger
+(``w/2 <= |u| <= w/2 + pad + finger``, ``|v| <= pad_half_width``, no margin) any of the target's own pixels
+(at least ``max(min_points, own_share * N)``) block whatever their depth: on a flat bag seen well that strip
+holds none (its rim strip starts 20-22 mm in from the far end), so they are its body or a fold where the bag
+is draped over the pile, or a pinch that the perception put off the lug, and the sensor sees through them.
 
 The rules. With ``h_lug`` the lug's underside in the support frame (the pinch height less the fingertips'
 clearance), a finger's footprint is *blocked* when at least ``max(min_points, min_share * N)`` of its ``N``
@@ -81,6 +85,7 @@ class FitConfig:
     """Height above the lug's underside a footprint point may have (sensor noise, 1 mm quantisation), m."""
     min_points: int = 3
     min_share: float = 0.02
+    own_share: float = 0.05
     """A footprint is blocked by at least this many (and this share) of its points too high: fewer are taken
     for the sensor's flying pixels."""
     palm_half: float = 0.0625
@@ -182,7 +187,7 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
     inner = cfg.lug_half_width - cfg.margin
     outer = cfg.opening / 2 + cfg.pad + cfg.finger + cfg.margin
     along = cfg.pad_half_width + cfg.margin
-    high, blocking = [], []
+    high, blocking, own_blocked = [], [], []
     for side in (-1.0, 1.0):
         us = side * u
         core = near & (us >= inner) & (us <= outer) & (np.abs(v) <= along)
@@ -194,8 +199,15 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
         own_core = own[core]
         landing = us[core] >= cfg.opening / 2 - cfg.margin
         too = (h > lug_under + cfg.tolerance + np.where(own_core, cfg.lug_thickness, 0.0)) & (~own_core | landing)
+        # where the pad itself comes down (no margin) the bag's own pixels mean its body or a fold lies there
+        # (a flat, well-seen bag has none: its rim strip starts further in): seen through, it still blocks
+        under = (us >= cfg.opening / 2) & (us <= cfg.opening / 2 + cfg.pad + cfg.finger) & (
+            np.abs(v) <= cfg.pad_half_width) & near
+        on_own = int((under & own).sum())
+        if on_own >= max(cfg.min_points, int(np.ceil(cfg.own_share * under.sum()))):
+            own_blocked.append(hm.xy[under & own])
         need = max(cfg.min_points, int(np.ceil(cfg.min_share * core.sum())))
-        high.append(int(too.sum()))
+        high.append(int(too.sum()) + on_own)
         if too.sum() >= need:
             blocking.append(hm.xy[core][too])
     palm = near & (hm.instance != target_instance) & (np.abs(u) <= cfg.palm_half + cfg.margin) & (
@@ -205,6 +217,8 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
     reason = None
     if blocking:
         reason = "pad on another object"
+    elif own_blocked:
+        reason, blocking = "pad on the bag itself", own_blocked
     elif palm_high >= cfg.min_points:
         reason = "descent hits the pile"
         blocking.append(hm.xy[palm][hm.h[palm] > lug_under + cfg.palm_height])

@@ -9,18 +9,26 @@ A trial. (1) The arm moves the flange camera to a look pose: the first trial of 
 overview look above the work area, each retry from a new view centred on the last target's estimate
 (distance, elevation and azimuth drawn from the scene's generator). (2) The camera's view goes through the
 perception: a label map. (3) Every instance of the target class (by name, in the perception's taxonomy) with
-its seal part gives a candidate grasp point (:func:`locate`: on the table plane from the depth, metres). The
-robot takes the free one first: candidates whose fingers' footprint (the open 85 mm stroke plus the pads
-across the lug, the pads' width along it) holds the fewest pixels of other objects, then those whose length
-matches a known bag design (a bag partly under another looks short), then the longest. Where the chosen bag
-touches the image border the camera re-centres on it once within the trial. No target, no seal, a seal not at
-an end, or a lug cut by the image border are clear results of the trial (and a retry). (4) The planner's
-segments run in the physics (the arm under position control: contacts push back). (5) Success: after the
-hold a bag's lowest point is at least ``success_height`` above the table and both pads touch it, at its lug
-(a pinch elsewhere that lifts it is recorded as such and is not a success). The held bag is then hung up
-(taken out of the scene: parked) and the gripper opens. Otherwise the gripper opens, retracts, and the next
-trial starts from wherever the objects now lie. A pick that moves other objects (by more than
-``disturb_distance`` or ``disturb_angle_deg``) is allowed; the number it moved is recorded.
+its seal part gives a candidate grasp point (:func:`locate`: on the table plane from the depth, metres), and
+each such bag its candidate pinches, checked against the depth (:func:`.fit.choose`: both fingers' footprints
+and the palm's path in the height map; the straight pinch, turned, further in, shifted sideways; pinches that
+failed earlier in the pick excluded). The robot takes a bag whose pinch fits first, then a whole one (its
+length matches a known design: a bag partly under another looks short), then the smaller change of pinch,
+then the free one (the fewest pixels of other objects in the fingers' footprint), then the longest. Where no
+bag's pinch fits, the least blocked pinch is tried; once such a pinch has failed in the pick, the next trial
+first pushes the bag away from what blocks it (:func:`.fit.push_plan`, :func:`.pinch.push`) and looks again.
+Where the chosen bag touches the image border the camera re-centres on it once within the trial. No target,
+no seal, a seal not at an end, or a lug cut by the image border are clear results of the trial (and a
+retry). (4) The pinch runs in the physics under force control (:func:`.pinch.pinch`: the descent stops on
+contact; a contact above the lug's top gives the pinch up; the gripper's object detection skips the lift of
+an empty pinch; the arm under joint servos: contacts push back). (5) Success: after the hold a bag's lowest
+point is at least ``success_height`` above the table and both pads touch it, at its lug (a pinch elsewhere
+that lifts it is recorded as such and is not a success). The held bag is then hung up (taken out of the
+scene: parked) and the gripper opens. Otherwise the failed pinch is remembered (:class:`.fit.FailureMemory`:
+excluded, a slipped pad moves the next pinch further in, a pad that landed above the lug marks the spot),
+the gripper opens, retracts, and the next trial starts from wherever the objects now lie. A pick that moves
+other objects (by more than ``disturb_distance`` or ``disturb_angle_deg``) is allowed; the number it moved is
+recorded.
 
 The scene ends when every bag is picked, when a pick's trials all see no target (the robot believes the table
 clear), or after ``len(bags) + extra_picks`` picks.
@@ -98,7 +106,10 @@ class TrialConfig:
     check_fit: bool = True
     """False: the straight pinch of the free bag, no check (the former behaviour, for comparison)."""
     max_pushes: int = 1
-    """Pushes per trial where no pinch fits and one tried so has failed in the pick (each then re-perceives)."""
+    """Pushes per trial where no pinch fits (each then re-perceives)."""
+    push_first: bool = False
+    """Push as soon as no pinch fits (False: only once the least blocked pinch, tried instead, has failed; on
+    seed 101's scenes pushing first slid bags to the image border and lost a scene's two bags)."""
 
 
 @dataclass
@@ -369,7 +380,7 @@ class PickRunner:
                     break
                 continue
             if (best.fits or not isinstance(best.result, G.GraspPoint) or len(pushes) >= c.max_pushes
-                    or memory.unfit_failures == 0):  # push only once an unfit pinch has failed
+                    or (not c.push_first and memory.unfit_failures == 0)):
                 break
             pushes.append(self._push(best))
             q = q_look
