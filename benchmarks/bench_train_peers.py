@@ -97,10 +97,10 @@ def thing_classes(taxonomy: Taxonomy | None) -> tuple[int, ...]:
 
 def square_side(images: list[torch.Tensor]) -> int:
     """The common side of the batch's square images; a clear error where they are not all S x S."""
-    sizes = {tuple(i.shape[-2:]) for i in images}
-    if len(sizes) != 1 or (side := sizes.pop())[0] != side[1]:
-        raise SystemExit(f"Error: the peers need square images of one size; the batch has {sorted({tuple(i.shape[-2:]) for i in images})}")
-    return side[0]
+    sizes = sorted({tuple(i.shape[-2:]) for i in images})
+    if len(sizes) != 1 or sizes[0][0] != sizes[0][1]:
+        raise SystemExit(f"Error: the peers need square images of one size; the batch has {sizes}")
+    return sizes[0][0]
 
 
 def yolo_batch(images: list[torch.Tensor], targets: list[dict], things: tuple[int, ...]) -> dict:
