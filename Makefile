@@ -97,7 +97,6 @@ $(TRAIN_DIR)/run_simulator/val_scores.json: $(TRAIN_DIR)/dataset_simulator/datas
 # `make eval`: make train's checkpoint scored on D1-D4 with PartPQ/PQ for M_B, M_C, M_T, M_P (monitorgen evaluate;
 # docs/evaluation.md); writes $(EVAL_DIR)/results.json, results.md (printed), figure7_<set>.jpg. Builds the test sets
 # when missing, and runs `make train` when its checkpoint is missing. Re-running reuses the stored predictions.
-TRAIN_CHECKPOINT ?= out/train/run/checkpoint_best.pt
 EVAL_DIR ?= out/eval
 EVAL_ARGS ?=
 

@@ -49,6 +49,7 @@ from monitorgen.io import atomic_write_bytes, read_json, write_json
 from . import checkpoint as ckpt
 from .data import EpochSampler, EvalSet, TrainSet, collate, dataset_taxonomy, items, prefetched, read_meta
 from .losses import PartLoss
+from .partpq import PartPQ
 from .targets import to_label_map
 from .train_config import TrainConfig, config_from_dict, load_config
 
@@ -306,11 +307,7 @@ class Scores:
         self.semantic = np.zeros((n, n), np.int64)  # [gt, pred]
         self.part = np.zeros((m, m), np.int64)
         self.gt_instances = self.pred_instances = self.matched = 0
-        try:
-            from .partpq import PartPQ
-        except ImportError:  # the metric's module is not there (yet): IoU scores only
-            PartPQ = None
-        self.partpq = PartPQ(taxonomy) if PartPQ is not None else None
+        self.partpq = PartPQ(taxonomy)
 
     def add(self, pred: LabelMap, gt: LabelMap) -> None:
         valid = gt.semantic != VOID
@@ -335,8 +332,7 @@ class Scores:
                     used.add(j)
                     self.matched += 1
                     break
-        if self.partpq is not None:
-            self.partpq.add(pred, gt)
+        self.partpq.add(pred, gt)
 
     def result(self) -> dict[str, float | None]:
         def iou(conf, k):
@@ -358,12 +354,10 @@ class Scores:
         out["part_mIoU"] = float(np.mean(present)) if present else None
         out["instances_recall"] = 100 * self.matched / self.gt_instances if self.gt_instances else None
         out["instances_precision"] = 100 * self.matched / self.pred_instances if self.pred_instances else None
-        out["PartPQ"] = out["PQ"] = None
-        if self.partpq is not None:
-            r = self.partpq.result()
-            out["PartPQ"], out["PQ"] = r["PartPQ"].get("total"), r["PQ"].get("total")
-            for name in classes:
-                out[f"PartPQ_{name}"] = r["PartPQ"].get(name)
+        r = self.partpq.result()
+        out["PartPQ"], out["PQ"] = r["PartPQ"].get("total"), r["PQ"].get("total")
+        for name in classes:
+            out[f"PartPQ_{name}"] = r["PartPQ"].get(name)
         return out
 
 
