@@ -291,6 +291,25 @@ def evaluate(testset, out, predictions, checkpoint, sets, fusions, pictures, bat
         click.echo((out / "official.md").read_text())
 
 
+# seeds (model.seed_table)
+@main.command()
+@click.argument("evals", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--testset", "testset", default=Path("out/testsets"), show_default=True, type=click.Path(path_type=Path),
+              help="The test-set root the evaluations scored (its object records say which designs are unseen).")
+@click.option("--markdown", "markdown_out", default=None, type=click.Path(path_type=Path),
+              help="Also write the table to this file.")
+def seeds(evals, testset, markdown_out):
+    """Several training seeds' D1-D4 scores (M_P, the paper's counting), seal IoU and unseen designs found, with
+    each config's mean and range. EVALS are `monitorgen evaluate` folders; RUN_sN/eval folders group as RUN."""
+    from model.seed_table import seed_table
+    from monitorgen.io import atomic_write_bytes
+
+    _, table = seed_table(list(evals), testset)
+    if markdown_out is not None:
+        atomic_write_bytes(markdown_out, table.encode())
+    click.echo(table, nl=False)
+
+
 # testsets (monitorgen.testsets)
 @main.command()
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path),
