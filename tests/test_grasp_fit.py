@@ -104,7 +104,7 @@ def test_where_no_pinch_fits_the_least_blocked_is_tried_and_a_push_frees_the_bag
     push = runner._push(bag)
     moved = scene.lug_position(runner.data, scene.bags[0]) - lug
     assert push["pushed"] and push["contact"] and push["direction"][1] < -0.5
-    assert moved[1] < -0.02 and abs(moved[2]) < 0.01
+    assert moved[1] < -0.01 and abs(moved[2]) < 0.01
     runner.executor.run([Segment(runner.q_overview, 0.8, 0.0, "look")])
     view = look(scene, runner.data, renderer, np.random.default_rng(0), RealismConfig(enabled=False))
     after = runner._candidates(view, view.ground_truth, np.random.default_rng(1))[0]

@@ -52,7 +52,8 @@ moves in or shifts sideways (``shifts``, along the closing direction) away from 
 No fit for any bag: the least blocked candidate is tried; where such a pinch has failed in the pick (the
 check was right), the next trial pushes first: :func:`push_plan` picks the bag whose best candidate is least blocked and a slide of
 ``push_distance`` along ``d = (g - c_b) / |g - c_b|`` (``c_b`` the centroid of the blocking points: away from
-what blocks the pads), pressed on the bag at ``push_in`` from its lug end along its axis.
+what blocks the pads; never outwards from the work area's centre ``t``: ``d <- d - (d . t) t`` where
+``d . t < 0``), pressed on the bag at ``push_in`` from its lug end along its axis.
 """
 
 from __future__ import annotations
@@ -108,7 +109,7 @@ class FitConfig:
     later trials, m."""
     exclude_distance: float = 0.005
     exclude_turn_deg: float = 8.0
-    push_distance: float = 0.04
+    push_distance: float = 0.03
     push_in: float = 0.07
     """Where the closed fingers press on the bag, from its lug end along its axis (its first chamber), m."""
 
@@ -336,15 +337,22 @@ def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightM
     return None, straight_v or Verdict(False, (0, 0, 0), "every pinch excluded"), tried, fallback
 
 
-def push_plan(point: np.ndarray, axis: np.ndarray, blocking: np.ndarray | None, cfg: FitConfig = FitConfig()
-              ) -> tuple[np.ndarray, np.ndarray]:
+def push_plan(point: np.ndarray, axis: np.ndarray, blocking: np.ndarray | None, cfg: FitConfig = FitConfig(),
+              centre: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(where the closed fingers press: world x, y; the unit slide direction) for a bag whose pinch at
-    ``point`` (lug) is blocked by ``blocking`` points; with none known, the slide goes along the bag's axis
-    away from its lug (towards the seal: off whatever the lug overhangs)."""
+    ``point`` (its lug's far end) is blocked by ``blocking`` points: away from their centroid; with none
+    known, along the bag's axis away from its lug (towards the seal: off whatever the lug overhangs). A slide
+    that would carry the bag away from the work area's ``centre`` slides along it instead (the component
+    pointing outwards removed: a bag pushed towards the image border is no longer seen whole)."""
     a = np.asarray(axis, float)[:2] / np.linalg.norm(axis[:2])
     press = point[:2] - cfg.push_in * a
-    if blocking is not None and len(blocking):
+    d = -a
+    if blocking is not None and len(blocking) and np.linalg.norm(point[:2] - blocking.mean(axis=0)) > 1e-3:
         d = point[:2] - blocking.mean(axis=0)
-        if np.linalg.norm(d) > 1e-3:
-            return press, d / np.linalg.norm(d)
-    return press, -a
+    d = d / np.linalg.norm(d)
+    if centre is not None and np.linalg.norm(np.asarray(centre[:2]) - press) > 1e-3:
+        t = (np.asarray(centre[:2], float) - press) / np.linalg.norm(np.asarray(centre[:2]) - press)
+        if d @ t < 0:
+            d = d - (d @ t) * t
+            d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-6 else t
+    return press, d

@@ -391,7 +391,7 @@ class PickRunner:
         """Slide the bag whose pinches are all blocked away from what blocks them (:func:`.fit.push_plan`)."""
         c, result = self.cfg, best.result
         blocking = best.verdict.blocking if best.verdict is not None else None
-        press, direction = F.push_plan(result.far_end, result.axis, blocking, c.fit)
+        press, direction = F.push_plan(result.far_end, result.axis, blocking, c.fit, np.array(c.look_target))
         info = P.push(self.planner, self.executor, press, direction, best.support_z, c.fit.push_distance,
                       self.motion, c.pinch, self._step)
         self.executor.settle(c.settle_time, self._step)
