@@ -48,6 +48,7 @@ from monitorgen.io import atomic_write_bytes, read_json, write_json
 
 from . import checkpoint as ckpt
 from .data import EpochSampler, EvalSet, TrainSet, collate, dataset_taxonomy, items, prefetched, read_meta
+from .ema import WeightEMA
 from .losses import PartLoss
 from .partpq import PartPQ
 from .targets import to_label_map
@@ -470,7 +471,8 @@ class State:
 
 
 def train_one_epoch(net, optimizer, scheduler, scaler, loader, device, config: TrainConfig, state: State,
-                    dist: Dist, log: Log | None, steps_in_epoch: int, on_step=None, progress: bool = True) -> bool:
+                    dist: Dist, log: Log | None, steps_in_epoch: int, on_step=None, progress: bool = True,
+                    ema: WeightEMA | None = None) -> bool:
     """Train over ``loader`` (the rest of one epoch). Returns False when ``config.max_steps`` stopped it."""
     from tqdm import tqdm
 
@@ -500,6 +502,8 @@ def train_one_epoch(net, optimizer, scheduler, scaler, loader, device, config: T
             scheduler.step()
             n_images = len(images) * dist.world_size
             state.step += 1
+            if ema is not None:
+                ema.update(state.step)
             state.batch += 1
             state.images += n_images
             state.elapsed_s += time.perf_counter() - t0
@@ -557,6 +561,7 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
         net.config = config.model
     net.part_loss = PartLoss(config.part_class_balance, config.part_lovasz_weight)
     net.to(device)
+    ema = WeightEMA(net, config.ema_decay, config.ema_tau_steps) if config.ema_decay > 0 else None
     optimizer = build_optimizer(net, config)
     per_rank = math.ceil(len(trainset) / dist.world_size)  # DistributedSampler pads every shard to this
     steps_per_epoch = math.ceil(per_rank / config.batch_size)
@@ -574,6 +579,10 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
                   f"epoch {state.epoch + 1} restarts from its first batch", file=sys.stderr)
             state.batch = 0
         set_rng_state(extra["rng"])
+        if ema is not None:
+            if "ema" not in extra:
+                raise MonitorgenError(f"{paths.last}: saved without a weight average; resume with ema_decay = 0")
+            ema.load_state_dict(extra["ema"])
     model = net
     if dist.world_size > 1:
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
@@ -594,13 +603,18 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
             "kind": STATE_KIND, "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
             "scaler": scaler.state_dict(), "state": dataclasses.asdict(state), "rng": rng_state(),
             "train_config": config.to_dict(), "world_size": dist.world_size, "epoch": state.epoch, "step": state.step,
+            **({"ema": ema.state_dict()} if ema is not None else {}),
         })
+
+    def averaged():
+        return ema.applied() if ema is not None else contextlib.nullcontext()
 
     def validate() -> None:
         if dist.main:
             saved = rng_state()  # validation must not move the training's random streams
             t0 = time.perf_counter()
-            scores = evaluate(net, valset, device, config.val_fusion, config.val_max_images, progress) if len(valset) else {}
+            with averaged():
+                scores = evaluate(net, valset, device, config.val_fusion, config.val_max_images, progress) if len(valset) else {}
             set_rng_state(saved)
             state.last_val = scores
             log.row(kind="val", epoch=state.epoch + 1, step=state.step,
@@ -608,10 +622,11 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
             value = _metric(scores, config.best_metric)
             if state.best_value is None or (value is not None and value > state.best_value) or not len(valset):
                 state.best_value, state.best_epoch, state.best_val = value, state.epoch + 1, scores
-                ckpt.save(paths.best, net, config.model, extra={
-                    "kind": "best", "epoch": state.epoch + 1, "step": state.step,
-                    "val": {k: v for k, v in scores.items() if v is not None}, "metric": config.best_metric,
-                    "train_config": config.to_dict()})
+                with averaged():
+                    ckpt.save(paths.best, net, config.model, extra={
+                        "kind": "best", "epoch": state.epoch + 1, "step": state.step,
+                        "val": {k: v for k, v in scores.items() if v is not None}, "metric": config.best_metric,
+                        "train_config": config.to_dict(), **({"weights": "ema"} if ema is not None else {})})
             if progress:
                 print(f"val epoch {state.epoch + 1} step {state.step}: {_summary(scores)} "
                       f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
@@ -635,7 +650,7 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
                     save_last()
 
             finished = train_one_epoch(model, optimizer, scheduler, scaler, loader, device, config, state, dist,
-                                       log, steps_per_epoch, on_step, progress)
+                                       log, steps_per_epoch, on_step, progress, ema)
             epoch_end = state.batch >= steps_per_epoch
             stopped = not finished and not epoch_end
             if epoch_end:

@@ -74,6 +74,10 @@ class TrainConfig:
         part_class_balance: the part loss's class-balance exponent ``beta`` (:class:`model.losses.PartLoss`):
             each pixel's cross-entropy weighted by ``f_c ** -beta`` (``f_c`` its class's share of the batch's
             valid pixels) before the top-k; 0 (default): the plain top-k loss; 0.5 in ``configs/seal.toml``.
+        ema_decay: keep an exponential moving average of the weights with this decay (0: off; e.g. 0.98, a
+            window of about 50 steps); validation, ``checkpoint_best.pt`` and the final network use it
+            (:mod:`model.ema`).
+        ema_tau_steps: the average's ramp: its decay rises as ``ema_decay (1 - exp(-step / ema_tau_steps))``.
         part_lovasz_weight: factor of a Lovasz-softmax term (IoU surrogate per present part class, pixels
             pooled over the batch) added to the part loss; 0 (default): off; 1.0 in ``configs/seal.toml``.
             Both are training-only (the network and its checkpoints do not change), so a run may resume
@@ -105,6 +109,8 @@ class TrainConfig:
     log_every_steps: int = 5
     part_class_balance: float = 0.0
     part_lovasz_weight: float = 0.0
+    ema_decay: float = 0.0
+    ema_tau_steps: float = 32.0
     model: EfficientPPSConfig = field(default_factory=_default_model)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
@@ -127,6 +133,10 @@ class TrainConfig:
             raise ValueError(f"best_metric must be one of {', '.join(BEST_METRICS)}, got {self.best_metric!r}")
         if not 0.0 <= self.part_class_balance <= 1.0:
             raise ValueError(f"part_class_balance must lie in [0, 1], got {self.part_class_balance}")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"ema_decay must lie in [0, 1), got {self.ema_decay}")
+        if self.ema_tau_steps <= 0.0:
+            raise ValueError(f"ema_tau_steps must be > 0, got {self.ema_tau_steps}")
         if self.part_lovasz_weight < 0.0:
             raise ValueError(f"part_lovasz_weight must be >= 0, got {self.part_lovasz_weight}")
         if self.val_fusion not in ("M_B", "M_C", "M_T", "M_P"):

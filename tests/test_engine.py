@@ -197,3 +197,37 @@ def test_a_dataset_of_other_classes_sizes_the_network_and_a_run_refuses_to_resum
     args = ["train", "--dataset", str(default), "--out", str(run), "--resume", "--no-progress"]
     msg = _one_line_error(args, run)
     assert "trained on other classes" in msg and "floor, wall" in msg
+
+
+def test_weight_average_is_validated_and_saved_and_resumes_exactly(tiny_dataset, tmp_path):
+    ema = TINY + ["ema_decay=0.5", "ema_tau_steps=1"]
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    train(tiny_dataset, whole, None, ema, progress=False)
+    train(tiny_dataset, part, None, ema + ["max_steps=3"], progress=False)
+    train(tiny_dataset, part, None, ema, resume=True, progress=False)
+    last = torch.load(whole / "checkpoint_last.pt", weights_only=True)
+    average, own = last["extra"]["ema"], last["state_dict"]
+    resumed = torch.load(part / "checkpoint_last.pt", weights_only=True)["extra"]["ema"]
+    assert all(torch.equal(average[k], resumed[k]) for k in average)  # exact resume of the average
+    moved = [k for k in own if own[k].is_floating_point() and not torch.equal(own[k], average[k])]
+    assert moved  # the average is not the last step's weights
+    best = torch.load(whole / "checkpoint_best.pt", weights_only=True)
+    assert best["extra"]["weights"] == "ema"
+    if best["extra"]["step"] == last["extra"]["step"]:  # the best is the last epoch: it holds the average
+        assert all(torch.equal(best["state_dict"][k], average[k]) for k in moved)
+
+
+def test_weight_average_follows_its_formula():
+    from model.ema import WeightEMA
+
+    net = torch.nn.Linear(2, 1)
+    ema = WeightEMA(net, decay=0.9, tau_steps=2.0)
+    start = net.weight.detach().clone()
+    with torch.no_grad():
+        net.weight.add_(1.0)
+    ema.update(1)
+    d = 0.9 * (1 - torch.exp(torch.tensor(-0.5))).item()
+    assert torch.allclose(ema.average["weight"], d * start + (1 - d) * (start + 1.0))
+    with ema.applied():
+        assert torch.equal(net.weight, ema.average["weight"])
+    assert torch.equal(net.weight, start + 1.0)
