@@ -23,7 +23,7 @@ only where a pad comes down (``|u| >= w/2 - margin``, not the strip it closes th
 high end is what it pinches) and only above its lug's top (``h_lug + lug_thickness``: its chamber, a fold; its
 welded rim is a thin film that folds under a pad), and are not filled. Right under a pad and its finger
 (``w/2 <= |u| <= w/2 + pad + finger``, ``|v| <= pad_half_width``, no margin) any of the target's own pixels
-(at least ``max(min_points, own_share * N)``) block whatever their depth: on a flat bag seen well that strip
+(at least ``max(min_points, own_share * N)``, 15 %) block whatever their depth: on a flat bag seen well that strip
 holds none (its rim strip starts 20-22 mm in from the far end), so they are its body or a fold where the bag
 is draped over the pile, or a pinch that the perception put off the lug, and the sensor sees through them.
 
@@ -86,7 +86,9 @@ class FitConfig:
     """Height above the lug's underside a footprint point may have (sensor noise, 1 mm quantisation), m."""
     min_points: int = 3
     min_share: float = 0.02
-    own_share: float = 0.05
+    own_share: float = 0.15
+    """Share of the points right under a pad that are the bag's own and block (a flat bag of design B seen
+    well shows up to about 12 %: its rim strip starts 20 mm in, next to the pad's inner edge)."""
     """A footprint is blocked by at least this many (and this share) of its points too high: fewer are taken
     for the sensor's flying pixels."""
     palm_half: float = 0.0625

@@ -105,8 +105,10 @@ class TrialConfig:
     """The force-controlled descent's thresholds (:mod:`.pinch`)."""
     check_fit: bool = True
     """False: the straight pinch of the free bag, no check (the former behaviour, for comparison)."""
-    max_pushes: int = 1
-    """Pushes per trial where no pinch fits (each then re-perceives)."""
+    max_pushes: int = 0
+    """Pushes per trial where no pinch fits (each then re-perceives). 0 by default: on seeds 101 and 102 the
+    pushes, made on piles 5-7 cm high, slid bags under others or to the image border ("no bag seen", "lug at
+    the image border" after them) more often than they freed a lug."""
     push_first: bool = False
     """Push as soon as no pinch fits (False: only once the least blocked pinch, tried instead, has failed; on
     seed 101's scenes pushing first slid bags to the image border and lost a scene's two bags)."""
