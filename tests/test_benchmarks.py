@@ -5,6 +5,7 @@ import json
 import math
 from types import SimpleNamespace
 
+import pytest
 import torch
 
 import benchmarks.__main__ as bench_main
@@ -14,6 +15,7 @@ from benchmarks.bench_train_peers import (EfficientPPSStep, changed_fraction, fa
                                           thing_classes, trainable, yolo_batch)
 from benchmarks.results import write_results
 from benchmarks.bench_train_profile import DEFAULT_CONFIG, batch_from
+from benchmarks import bench_train_guard as guard_mod
 from model.train_config import load_config
 
 
@@ -112,3 +114,101 @@ def test_bench_json_carries_the_training_step_ratios(tmp_path, capsys):
     bench_main.print_table(bench)
     lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.strip()}
     assert lines["train_step_vs_yolo11n_seg"].endswith("MISSED")
+
+
+def _curve(n=4, shift_at=None, by=0.0):
+    """A handmade loss curve of ``n`` steps (every named loss), ``by`` added to loss_mask from step ``shift_at``."""
+    rows = []
+    for step in range(1, n + 1):
+        row = {"step": step, **{k: 1.0 / (step + i) for i, k in enumerate(guard_mod.LOSS_NAMES)}}
+        if shift_at is not None and step >= shift_at:
+            row["loss_mask"] += by
+        row["loss"] = sum(row[k] for k in guard_mod.LOSS_NAMES)
+        rows.append(row)
+    return rows
+
+
+def test_train_guard_verdicts_same_moved_and_no_reference():
+    assert guard_mod.compare(_curve(), None) == {"verdict": "no reference"}
+    same = guard_mod.compare(_curve(shift_at=2, by=5e-5), _curve())
+    assert same["verdict"] == "same" and 4e-5 < same["largest_difference"] < 6e-5  # within 1e-4
+    moved = guard_mod.compare(_curve(shift_at=3, by=2e-3), _curve())
+    assert moved["verdict"] == "moved" and moved["first_step"] == 3 and moved["largest_at_step"] == 3
+    assert abs(moved["largest_difference"] - 2e-3) < 1e-9 and moved["largest_in"] in ("loss", "loss_mask")
+    short = guard_mod.compare(_curve(n=3), _curve(n=4))  # a step missing: moved at that step, no size
+    assert short["verdict"] == "moved" and short["first_step"] == 4 and short["missing"] is True
+    nan = _curve()
+    nan[1]["loss"] = float("nan")  # a NaN compares false with everything: must still count as moved
+    assert guard_mod.compare(nan, _curve())["first_step"] == 2
+    dropped = [{k: v for k, v in r.items() if k != "loss_part"} for r in _curve()]  # a loss no longer logged
+    assert guard_mod.compare(dropped, _curve())["first_step"] == 1
+
+
+def test_train_guard_reads_the_engines_log_csv_train_rows_by_step(tmp_path):
+    from model.engine import Log, log_columns
+    from monitorgen.taxonomy import default_taxonomy
+
+    log = Log(tmp_path / "log.csv", None, log_columns(default_taxonomy()))
+    for row in _curve(n=3):
+        log.row(kind="train", epoch=1, elapsed_s=0.1, lr=1e-3, images_per_s=2.0, **row)
+    log.row(kind="val", epoch=1, step=3, elapsed_s=0.2, val_PartPQ=12.0)
+    log.close()
+    curve = guard_mod.read_curve(tmp_path / "log.csv")
+    assert [r["step"] for r in curve] == [1, 2, 3] and set(curve[0]) == {"step", *guard_mod.CURVE_KEYS}
+    assert guard_mod.compare(curve, _curve(n=3))["verdict"] == "same"  # the log's 6 digits are within 1e-4
+
+
+def test_train_guard_accept_writes_the_curves_that_the_next_run_finds_same(tmp_path):
+    path = tmp_path / "train_guard.json"
+    curves = {"reference": {"data_sha256": "a", "steps": _curve()}, "fresh": {"data_sha256": "b", "steps": _curve()}}
+    first = guard_mod.guard(curves, path)
+    assert first["verdict"] == "no reference" and first["curves_moved"] is None and not path.exists()
+    assert guard_mod.guard(curves, path, do_accept=True)["accepted_now"] and path.is_file()
+    again = guard_mod.guard(curves, path)
+    assert again["verdict"] == "same" and again["curves_moved"] == 0 and again["accepted_on_this_machine"]
+    changed = {**curves, "fresh": {"data_sha256": "c", "steps": _curve(shift_at=2, by=0.01)}}
+    r = guard_mod.guard(changed, path)
+    assert r["verdict"] == "moved" and r["curves_moved"] == 1 and r["curves"]["reference"]["verdict"] == "same"
+    assert r["curves"]["fresh"]["first_step"] == 2 and r["curves"]["fresh"]["data_same"] is False
+    bench = bench_main.collect(_results_dir(tmp_path, r), {"cpus": 2, "load_average_start": [1.0, 1.0, 1.0]})
+    assert bench["figures"]["train_guard_curves_moved"] == 1
+
+
+def _results_dir(tmp_path, results):
+    folder = tmp_path / "bench"
+    folder.mkdir()
+    (folder / "train_guard.json").write_text(json.dumps(results))
+    return folder
+
+
+def test_train_guard_accept_is_atomic_a_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
+    import monitorgen.io
+
+    path = tmp_path / "train_guard.json"
+    guard_mod.accept(path, {"reference": {"data_sha256": "a", "steps": _curve()}})
+    before = path.read_bytes()
+
+    def killed(*args):
+        raise KeyboardInterrupt  # the run killed between writing the new file and moving it into place
+
+    monkeypatch.setattr(monitorgen.io.os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        guard_mod.guard({"reference": {"data_sha256": "a", "steps": _curve(by=1.0, shift_at=1)}}, path, do_accept=True)
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["train_guard.json"]
+    foreign = tmp_path / "other.json"
+    foreign.write_text('{"format": "something else"}')
+    with pytest.raises(guard_mod.MonitorgenError, match="not a training guard file"):
+        guard_mod.load_accepted(foreign)
+
+
+def test_train_guard_reference_dataset_is_small_and_what_the_reader_trains_on():
+    from model.data import EvalSet, TrainSet
+
+    root = guard_mod.REFERENCE_DATASET
+    files = [p for p in root.rglob("*") if p.is_file()]
+    assert sum(p.stat().st_size for p in files) < 1_000_000
+    assert {p.relative_to(root).parts[0] for p in files} == set(guard_mod.KEPT)
+    assert len(TrainSet(root)) == 16 and len(EvalSet(root, "val")) == 4
+    if guard_mod.ACCEPTED.is_file():  # the frozen data are the data the accepted reference curve was trained on
+        accepted = json.loads(guard_mod.ACCEPTED.read_text())
+        assert accepted["curves"]["reference"]["data_sha256"] == guard_mod.data_digest(root)
