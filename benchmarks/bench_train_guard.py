@@ -167,8 +167,9 @@ def compare(curve: list[dict], accepted: list[dict] | None, tolerance: float = T
     """The verdict of one curve against its accepted one (module docstring).
 
     ``moved`` carries ``first_step`` (the first step at which some value differs by more than ``tolerance``)
-    and ``largest_difference`` with its step and loss name; a step or a loss present on one side only counts
-    as a difference without size (``largest_difference`` None, ``missing`` True)."""
+    and ``largest_difference`` with its step and loss name; a step, a loss or a finite value present on one
+    side only (a loss gone NaN) counts as a difference without size (``largest_difference`` None, ``missing``
+    True)."""
     if accepted is None:
         return {"verdict": "no reference"}
     first, largest, where = None, 0.0, None
