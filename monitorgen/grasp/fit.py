@@ -126,6 +126,11 @@ class HeightMap:
     instance: np.ndarray
     valid: np.ndarray
 
+    def near(self, point: np.ndarray, radius: float) -> "HeightMap":
+        """The points within ``radius`` (x, y) of ``point``: what one bag's checks look at."""
+        keep = np.abs(self.xy - np.asarray(point, float)[:2]).max(axis=1) <= radius
+        return HeightMap(self.xy[keep], self.h[keep], self.instance[keep], self.valid[keep])
+
 
 def height_map(depth: np.ndarray, instance: np.ndarray, K: np.ndarray, T: np.ndarray, plane: np.ndarray,
                stride: int = 2) -> HeightMap:
@@ -322,7 +327,8 @@ def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightM
     """The bag's first candidate that fits and was not excluded (or None), the verdict of the one returned
     (the straight one's where none fits), how many were checked, and the least blocked candidate."""
     first = memory.first_inset(point, cfg)
-    hm = memory.with_landings(hm, cfg)
+    reach = cfg.palm_half + cfg.margin + cfg.fill_radius + max(cfg.insets) + max(map(abs, cfg.shifts)) + 0.03
+    hm = memory.with_landings(hm.near(point, reach), cfg)
     tried, best, best_v, straight_v = 0, None, None, None
     for p in variants(point, closing, axis, cfg, first, base_inset):
         if memory.excluded(p, cfg) or p.reach > cfg.own_reach:
