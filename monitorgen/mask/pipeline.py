@@ -234,28 +234,30 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         else:
             seed = cv2.erode(screen.view(np.uint8), _disc(1)).view(bool)
             seed = steps.drop_small(seed, config.min_seed_area)
+        clipped = None  # glare past the blue frame's clip, in the seed: its difference is no level
         if config.clip_glare:
             # Glare past the blue frame's clip reads as opacity (steps.clipped_screen): screen, and a seed.
-            clipped = steps.clipped_screen(cv2.extractChannel(blue_c, 2), black_b, seed,
-                                             min_region=4 * config.min_seed_area)
-            if clipped.any():
-                seed = seed | steps.drop_small(clipped, config.min_seed_area)
+            clipped = steps.drop_small(steps.clipped_screen(cv2.extractChannel(blue_c, 2), black_b, seed,
+                                                            min_region=4 * config.min_seed_area),
+                                       config.min_seed_area)
+            seed = seed | clipped if clipped.any() else seed
         d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
         level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                                iterations=config.opacity_iterations,
                                                reject=config.opacity_reject, return_background=True,
-                                               difference=d_c)
+                                               difference=d_c, clipped=clipped)
         alpha = steps.opacity(blue, black, level)
         if films:
             film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
-                                  d_c)
+                                  d_c, clipped)
     else:
         background, level = screen, 255.0
         alpha = steps.opacity(blue, black, level)
     return blue_c, black_c, screen, alpha, background, film
 
 
-def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config, d_c=None):
+def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config, d_c=None,
+                   clipped=None):
     """Undo the level's growth over a nearly clear film under glare (``alpha`` and ``background`` in place).
 
     Glare washes the screen out of its HSV range and the level fit grows into it ring by ring (cells of
@@ -310,7 +312,8 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
                 seed[film.ys, film.xs] &= ~film.core
     level2, background2 = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                              iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                             return_background=True, keep_out=keep_out, difference=d_c)
+                                             return_background=True, keep_out=keep_out, difference=d_c,
+                                             clipped=clipped)
     for film in films_found:
         ys, xs, m = film.ys, film.xs, film.near
         alpha2 = steps.opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])

@@ -634,7 +634,7 @@ def area_mean(image: np.ndarray, factor: int) -> np.ndarray:
 def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
                  downsample: int = 4, iterations: int = 0, reject: float = 0.05,
                  return_background: bool = False, keep_out: np.ndarray | None = None,
-                 difference: np.ndarray | None = None):
+                 difference: np.ndarray | None = None, clipped: np.ndarray | None = None):
     """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
 
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
@@ -651,7 +651,10 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     objects' projected footprints. A nearly clear film under a glare spot is no step: its opacity at its
     rim is below ``reject``, the refitted level sinks to the film's, and ring by ring the growth would
     take the whole film for screen; the level there is filled in from around it instead. ``difference``:
-    ``pair_difference(blue, black)``, when the caller has it (not modified).
+    ``pair_difference(blue, black)``, when the caller has it (not modified). ``clipped`` (the shape of
+    ``background``): background pixels whose pair difference is the blue frame's clip less the black frame,
+    not the screen's level (glare past the clip, :func:`clipped_screen`): they weight the fit around them,
+    but a cell with no background within reach takes the median of the other background pixels.
     """
     d = pair_difference(blue, black) if difference is None else difference
     h, w = d.shape
@@ -682,10 +685,8 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         den = cv2.GaussianBlur(m_s, (0, 0), s, borderType=cv2.BORDER_REFLECT)
         level = cv2.divide(num, np.maximum(den, np.float32(1e-6)))
         if den.min() <= 1e-4:
-            if not fallback:  # the median pair difference of the background, from every 4th pixel
-                grid = background[:: 4 // k, :: 4 // k] if 4 % k == 0 else full(background)[::4, ::4]
-                fallback.append(float(median_unchecked(d[::4, ::4][grid])) if grid.any()
-                                else _masked_median_levels(d, full(background)))
+            if not fallback:
+                fallback.append(_fallback_level(d, background, clipped, k, full))
             level[den <= 1e-4] = fallback[0]
         return np.maximum(level, np.float32(1.0), out=level)
 
@@ -709,6 +710,17 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         return level
     up = cv2.resize(grown.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
     return level, full(background) | up
+
+
+def _fallback_level(d: np.ndarray, background: np.ndarray, clipped: np.ndarray | None, k: int, full) -> float:
+    """The level of a cell that no background reaches: the median pair difference of the background (at
+    1/``k`` of ``d``'s resolution; ``full`` resizes it to ``d``'s), from every 4th pixel, without the
+    ``clipped`` pixels (whose difference is no level) while others remain."""
+    src = background if clipped is None or not clipped.any() else background & ~clipped
+    if not src.any():
+        src = background
+    grid = src[:: 4 // k, :: 4 // k] if 4 % k == 0 else full(src)[::4, ::4]
+    return float(median_unchecked(d[::4, ::4][grid])) if grid.any() else _masked_median_levels(d, full(src))
 
 
 def background_light(black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
@@ -801,13 +813,16 @@ def clipped_screen(blue_b: np.ndarray, black_b: np.ndarray, seed: np.ndarray, mi
     ``C`` or above, its pair difference is screen-like, and the black frame leaves headroom
     ``C - I_black >= min_share L`` (not an object's light at the clip) and the glare raises the black
     frame by ``min_share L`` over the seed's median (without glare nothing reaches the clip, and a pixel at
-    the blue channel's top is an object's own light over the screen: per pixel the two read alike). A
-    screen whose median already lies within ``2 sd + 1`` of the clip (a high exposure clips it all) has
-    no clipped glare to find: an object's light over it reads at the clip too. Regions of such pixels
-    (at least ``min_region``) are kept when a path of screen-like pixels whose black frame changes by at
-    most ``max_step`` L per pixel (Sobel of the smoothed frame) links them to ``min_region`` pixels of the
-    seed (glare runs on smoothly from the screen; an object's own light steps up at its outline), and in
-    them the pixels whose black frame lies at most ``10 max_step`` L above the region's median.
+    the blue channel's top is an object's own light over the screen: per pixel the two read alike).
+
+    Regions of such pixels (at least ``min_region``) are kept when a path of screen-like pixels whose
+    black frame changes by at most ``max_step`` L per pixel (Sobel of the smoothed frame) links them to
+    ``min_region`` pixels of the seed (glare runs on smoothly from the screen; an object's own light steps
+    up at its outline), and in them the pixels whose black frame lies at most ``10 max_step`` L above the
+    region's median. The same holds however bright the screen: on one whose own blue lies at the clip
+    everywhere (a high exposure; ``sd`` is then about 0 and ``C`` the screen's median), glare past it is
+    found alike, and a faint film near the clip there only where its own blue is at the clip too (the lug
+    strip of a transfusion bag beside glare lies a level below it: a tolerance of one level took it).
     """
     out = np.zeros(blue_b.shape, bool)
     if cv2.countNonZero(seed.view(np.uint8)) < 16:
@@ -824,10 +839,6 @@ def clipped_screen(blue_b: np.ndarray, black_b: np.ndarray, seed: np.ndarray, mi
     if not screenlike.any():
         return out
     clip = float(np.percentile(b[screenlike], top_percentile)) - 2.6 * sd
-    # The screen itself at the clip (a high exposure): an object's own light over it reads at the clip
-    # as well, and the clip tells nothing.
-    if clip - float(np.median(b[seed])) < 2.0 * sd + 1.0:
-        return out
     # Glare raises the black frame: without it the screen does not reach the clip, and what reads at the
     # top of the blue channel is an object's own light over an unclipped screen (the same two values).
     glare = k >= float(np.median(k[seed])) + min_share * level
