@@ -105,6 +105,39 @@ eval: $(TESTSETS_DIR)/testsets.json | $(STAMP)
 	@test -f $(TRAIN_CHECKPOINT) || $(MAKE) train
 	$(VENV)/bin/monitorgen evaluate --checkpoint $(TRAIN_CHECKPOINT) --testset $(TESTSETS_DIR) --out $(EVAL_DIR) $(EVAL_ARGS)
 
+# `make example`: the worked example (examples/objects/README.md) end to end, its own object set from files: the
+# whole of examples/objects/run_example.sh (capture 40 poses x 4 textures at 320 px, mask with the set's part spec,
+# the CPU default training, the test sets D1-D4 with the set's unseen variants, evaluate with --official), one stage
+# per file target under $(EXAMPLE_DIR): a second `make example` reuses them, a killed one resumes where it stopped
+# (every stage resumes). Leaves $(EXAMPLE_DIR)/eval/results.md (printed) and results.json.
+EXAMPLE_DIR ?= out/example
+EXAMPLE_SCRIPT := examples/objects/run_example.sh
+EXAMPLE_CAPTURE_ARGS ?=
+EXAMPLE_TRAIN_ARGS ?=
+
+.PHONY: example
+example: $(EXAMPLE_DIR)/eval/results.json
+
+$(EXAMPLE_DIR)/capture.done: | $(STAMP)
+	@bash tools/setup_gl.sh
+	STAGES=capture CAPTURE_ARGS="$(EXAMPLE_CAPTURE_ARGS)" bash $(EXAMPLE_SCRIPT) $(EXAMPLE_DIR)
+	@touch $@
+
+$(EXAMPLE_DIR)/dataset/dataset.json: $(EXAMPLE_DIR)/capture.done
+	STAGES=mask bash $(EXAMPLE_SCRIPT) $(EXAMPLE_DIR)
+
+# As make train's: a finished run whose inputs changed trains anew; an unfinished one resumes.
+$(EXAMPLE_DIR)/run/val_scores.json: $(EXAMPLE_DIR)/dataset/dataset.json configs/default.toml
+	@if [ -f $@ ]; then echo "inputs changed since $@: training anew"; rm -rf $(EXAMPLE_DIR)/run; fi
+	STAGES=train TRAIN_ARGS="$(EXAMPLE_TRAIN_ARGS)" bash $(EXAMPLE_SCRIPT) $(EXAMPLE_DIR)
+
+$(EXAMPLE_DIR)/testsets/testsets.json: | $(STAMP)
+	@bash tools/setup_gl.sh
+	STAGES=testsets bash $(EXAMPLE_SCRIPT) $(EXAMPLE_DIR)
+
+$(EXAMPLE_DIR)/eval/results.json: $(EXAMPLE_DIR)/run/val_scores.json $(EXAMPLE_DIR)/testsets/testsets.json
+	STAGES=evaluate bash $(EXAMPLE_SCRIPT) $(EXAMPLE_DIR)
+
 # `make grasp-demo`: in 15 clutter scenes (3-6 objects, bags of both designs overlapping) the arm picks every
 # transfusion bag by its lug, opposite the seal the network finds, the depth from the simulated RGB-D sensor; the
 # network with sensor and with clean depth and the oracle side by side (monitorgen grasp; docs/grasp.md; the
