@@ -37,6 +37,7 @@ import cv2
 import mujoco
 import numpy as np
 
+from .. import geometry
 from ..capture import compose_ground_truth
 from ..depth_sensor import REALSENSE_D435, DepthLayers, DepthSensorConfig, simulate_depth
 from ..errors import MonitorgenError
@@ -215,23 +216,21 @@ def back_project(pixels: np.ndarray, depth: np.ndarray, K: np.ndarray, T: np.nda
     """World points (N x 3) of pixels given as (column, row) rows (N x 2), see the module docstring."""
     u, v = pixels[:, 0], pixels[:, 1]
     z = depth[v.astype(int), u.astype(int)].astype(float)
-    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
-    return cam @ T[:3, :3].T + T[:3, 3]
+    return geometry.transform(geometry.back_project(u, v, z, K), T)
 
 
 def ray_to_height(pixels: np.ndarray, K: np.ndarray, T: np.ndarray, height: float) -> np.ndarray:
     """World points (N x 3) where the rays of pixels (column, row) cross the horizontal plane z = ``height``:
     ``X = t + s d`` with ``d = R K^-1 (u, v, 1)`` and ``s = (height - t_z) / d_z``."""
     u, v = np.asarray(pixels, float)[:, 0], np.asarray(pixels, float)[:, 1]
-    d = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=1) @ T[:3, :3].T
+    d = geometry.back_project(u, v, np.ones_like(u), K) @ T[:3, :3].T
     s = (height - T[2, 3]) / d[:, 2]
     return T[:3, 3] + s[:, None] * d
 
 
 def project(points: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Pixels (column, row) of world points (N x 3)."""
-    cam = (np.asarray(points, float) - T[:3, 3]) @ T[:3, :3]
-    return np.stack([K[0, 0] * cam[:, 0] / cam[:, 2] + K[0, 2], K[1, 1] * cam[:, 1] / cam[:, 2] + K[1, 2]], axis=1)
+    """Pixels (column, row) of world points (N x 3) (:func:`monitorgen.geometry.project`)."""
+    return geometry.project(np.asarray(points, float), K, T)[0]
 
 
 def ring(mask: np.ndarray, inner_px: int = 10, outer_px: int = 40) -> np.ndarray:
