@@ -120,3 +120,37 @@ def test_bag_instance_with_the_seal_and_seal_iou_on_hand_cases():
     assert abs(seal_iou(LabelMap(sem, inst, part), truth) - 4 / 8) < 1e-9
     assert seal_iou(LabelMap(sem, inst, np.zeros_like(part)), LabelMap(sem, inst, np.zeros_like(part))) is None
     assert bag_masks(LabelMap(np.zeros_like(sem), inst * 0, part * 0)) is None
+
+
+def test_cell_labels_every_drawn_geom_and_its_pieces_as_its_model_geom():
+    """Two bags (cut in panels) and a rigid object: every drawn geom of object k (a model geom, or a piece
+    ``<geom>_<i>`` of one) has slot k, the class, the model geom's part (in the scene taxonomy) and film flag;
+    collision boxes and the cell are unlabelled but the table; the robot is every arm/ and gripper/ geom."""
+    from monitorgen.grasp.clutter import object_models
+    from monitorgen.grasp.scene import COLLISION_GROUP, GraspSceneConfig, build_grasp_scene
+
+    bags, others = object_models("transfusion_bag")
+    objects = (bags[1], bags[0], others[0])
+    scene = build_grasp_scene(GraspSceneConfig(image_size=64), objects=objects)
+    m, lab, tax = scene.model, scene.labels, scene.taxonomy
+    pieces = 0
+    for g in range(m.ngeom):
+        name, row = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "", g + 1
+        assert lab.arm[row] == name.startswith(("arm/", "gripper/")), name
+        k = next((k for k in range(len(objects)) if name.startswith(f"obj{k}/")), None)
+        if k is None or m.geom_group[g] == COLLISION_GROUP:
+            expected = tax.class_id("table") if name == "table" else 0
+            assert (lab.semantic[row], lab.slot[row], lab.part[row], lab.film[row]) == (expected, -1, 0, False), name
+            continue
+        source = {s.name: s for s in objects[k].geoms}
+        base = name.removeprefix(f"obj{k}/")
+        src = source.get(base) or source[base.rsplit("_", 1)[0]]
+        pieces += base not in source
+        part = tax.part_id(objects[k].class_name, objects[k].taxonomy.part_name(src.part)) if src.part else 0
+        assert (lab.semantic[row], lab.slot[row], lab.part[row], lab.film[row]) == (
+            tax.class_id(objects[k].class_name), k, part, src.film), name
+    assert pieces >= 8  # both bags' chambers and rims are cut at their hinge lines
+    seal = tax.part_id("transfusion_bag", "seal")
+    for bag in scene.bags:
+        drawn = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bag.bodies and m.geom_group[g] != COLLISION_GROUP]
+        assert bag.seal_geoms.tolist() == [g for g in drawn if lab.part[g + 1] == seal] and len(bag.seal_geoms) >= 2

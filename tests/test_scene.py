@@ -39,6 +39,50 @@ def test_every_geom_of_the_pool_is_labelled_with_its_class_slot_and_part(scene):
     arm = np.flatnonzero(lab.arm) - 1
     assert len(arm) >= 8 and np.all(scene.model.geom_group[arm] == ARM_GROUP)
     assert not np.any(lab.arm & (lab.slot >= 0))
+    # nothing else is labelled: one slot row per model geom, void elsewhere but on the screen
+    assert (lab.slot >= 0).sum() == sum(len(a.geoms) for a in scene.pool)
+    others = (lab.slot < 0) & (np.arange(len(lab.slot)) != scene.screen.geom_id + 1)
+    assert np.all(lab.semantic[others] == L.VOID) and np.all(lab.part[others] == L.NO_PART)
+    assert not lab.film[others].any()
+
+
+def _spec_with_robot_and_two_objects() -> mujoco.MjSpec:
+    """A bare model: a surface, a robot (an unnamed geom on a child link), object 0 with a rim, a foil cut in
+    two pieces and a collision box, object 1 with a cap."""
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(name="surface", type=box, size=[1, 1, 0.01])
+    robot = spec.worldbody.add_body(name="robot")
+    robot.add_geom(name="robot/base", type=box, size=[0.1, 0.1, 0.1])
+    robot.add_body(name="robot/link").add_geom(type=box, size=[0.05, 0.05, 0.05])
+    obj0 = spec.worldbody.add_body(name="obj0", pos=[0.5, 0, 0])
+    for name in ("rim", "foil_0", "foil_1", "collide0"):
+        obj0.add_geom(name=f"obj0/{name}", type=box, size=[0.01, 0.01, 0.01])
+    spec.worldbody.add_body(name="obj1", pos=[-0.5, 0, 0]).add_geom(name="obj1/cap", type=box, size=[0.01] * 3)
+    return spec
+
+
+def test_geom_labels_finds_pieces_skips_collision_boxes_and_takes_the_robot_tree():
+    from monitorgen.errors import MonitorgenError
+    from monitorgen.scene.geom_labels import LabelledObject, geom_labels
+
+    model = _spec_with_robot_and_two_objects().compile()
+    gid = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g): g + 1 for g in range(model.ngeom)}
+    robot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "robot")
+    objects = [LabelledObject("obj0/", 5, {"rim": (0, False), "foil": (2, True)}),
+               LabelledObject("obj1/", 7, {"cap": (3, False)})]
+    lab = geom_labels(model, {gid["surface"] - 1: 1}, objects, robot)
+    assert len(lab.semantic) == model.ngeom + 1 and lab.semantic[0] == L.VOID and lab.slot[0] == -1
+    assert lab.semantic[gid["surface"]] == 1 and lab.slot[gid["surface"]] == -1
+    for name, cls, slot, part, film in (("obj0/rim", 5, 0, 0, False), ("obj0/foil_0", 5, 0, 2, True),
+                                        ("obj0/foil_1", 5, 0, 2, True), ("obj1/cap", 7, 1, 3, False),
+                                        ("obj0/collide0", L.VOID, -1, L.NO_PART, False)):
+        g = gid[name]
+        assert (lab.semantic[g], lab.slot[g], lab.part[g], lab.film[g]) == (cls, slot, part, film), name
+    assert np.flatnonzero(lab.arm).tolist() == sorted([gid["robot/base"], gid[None]])  # the unnamed link geom too
+    with pytest.raises(MonitorgenError, match="scene: no geom named 'obj1/nozzle'"):
+        geom_labels(model, {}, [objects[0], LabelledObject("obj1/", 7, {"cap": (3, False), "nozzle": (1, False)})],
+                    robot)
 
 
 def test_transfusion_bag_has_all_three_parts_and_films_and_the_others_none():

@@ -43,8 +43,9 @@ import numpy as np
 from ..errors import MonitorgenError
 from ..labels import PART_CLASSES
 from ..scene.arms import OWN_ARM
-from ..scene.builder import FILM_GROUP, OBJECT_GROUP, PILLOW_RESOLUTION, GeomLabels
+from ..scene.builder import FILM_GROUP, OBJECT_GROUP, PILLOW_RESOLUTION
 from ..scene.description import SCENES_DIR, GeomPart, ObjectAsset
+from ..scene.geom_labels import GeomLabels, LabelledObject, geom_labels, named_id
 from ..taxonomy import Taxonomy, default_taxonomy
 
 ARM_PREFIX = "arm/"
@@ -631,76 +632,34 @@ def _part_id(taxonomy: Taxonomy, asset: ObjectAsset, part: int) -> int:
 def _index(cfg: GraspSceneConfig, model: mujoco.MjModel, objects: tuple[ObjectAsset, ...],
            taxonomy: Taxonomy) -> GraspScene:
     def oid(kind: mujoco.mjtObj, name: str) -> int:
-        i = mujoco.mj_name2id(model, kind, name)
-        if i < 0:
-            raise MonitorgenError(f"grasp scene: no {kind.name.removeprefix('mjOBJ_').lower()} named {name!r}")
-        return i
+        return named_id(model, kind, name, "grasp scene")
 
     J, B, G = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM
     arm_joints = [oid(J, ARM_PREFIX + j) for j in OWN_ARM.joints]
     finger_joints = [oid(J, f) for f in FINGERS]
-    n = model.ngeom + 1
-    semantic = np.zeros(n, np.uint8)
-    slot = np.full(n, -1, np.int32)
-    part = np.zeros(n, np.uint8)
-    film = np.zeros(n, bool)
-    arm = np.zeros(n, bool)
     table = oid(G, "table")
-    semantic[table + 1] = taxonomy.class_id("table")
+    labelled = [LabelledObject(f"obj{k}/", taxonomy.class_id(a.class_name),
+                               {g.name: (_part_id(taxonomy, a, g.part), g.film) for g in a.geoms})
+                for k, a in enumerate(objects)]
+    labels = geom_labels(model, {table: taxonomy.class_id("table")}, labelled,
+                         oid(B, ARM_PREFIX + OWN_ARM.base_body), "grasp scene")
+    seal_id = taxonomy.part_id(cfg.target_class, cfg.target_part)
     bags, others = [], []
     for k, asset in enumerate(objects):
         prefix = f"obj{k}/"
-        cls = taxonomy.class_id(asset.class_name)
         free = oid(J, f"{prefix}free")
         if asset.class_name == cfg.target_class:
-            shaped, layout = bag_layout(asset)
-            source = {g.name: g for g in shaped.geoms}
-            bodies = []
-            while mujoco.mj_name2id(model, B, f"{prefix}panel{len(bodies)}") >= 0:
-                bodies.append(oid(B, f"{prefix}panel{len(bodies)}"))
-            hinges = [oid(J, f"{prefix}hinge{i}") for i in range(1, len(bodies))]
-            collision, seal = [], []
-            for g in range(model.ngeom):
-                if int(model.geom_bodyid[g]) not in bodies:
-                    continue
-                if int(model.geom_group[g]) == COLLISION_GROUP:
-                    collision.append(g)
-                    continue
-                base = (mujoco.mj_id2name(model, G, g) or "").removeprefix(prefix)
-                src = source.get(base) or source[base.rsplit("_", 1)[0]]
-                semantic[g + 1], slot[g + 1], film[g + 1] = cls, k, src.film
-                part[g + 1] = _part_id(taxonomy, asset, src.part)
-                if part[g + 1] == taxonomy.part_id(cfg.target_class, cfg.target_part):
-                    seal.append(g)
-            lug_centre = np.array([(layout.lug_x[0] + layout.lug_x[1]) / 2, 0.0, LUG_HALF_THICKNESS])
-            bags.append(SceneBag(
-                index=k, name=asset.name, layout=layout, bodies=np.array(bodies),
-                qpos_adr=int(model.jnt_qposadr[free]), dof_adr=int(model.jnt_dofadr[free]),
-                hinge_qpos_adr=np.array([model.jnt_qposadr[h] for h in hinges]),
-                collision_geoms=np.array(collision), seal_geoms=np.array(seal), lug_body=bodies[0],
-                lug_local=lug_centre - np.array([layout.lug_x[0], 0.0, 0.0])))
+            bags.append(_scene_bag(model, k, asset, prefix, free, labels, seal_id))
         else:
             body = oid(B, f"{prefix}body")
-            source = {g.name: g for g in asset.geoms}
-            collision = []
-            for g in range(model.ngeom):
-                if int(model.geom_bodyid[g]) != body:
-                    continue
-                if int(model.geom_group[g]) == COLLISION_GROUP:
-                    collision.append(g)
-                    continue
-                src = source[(mujoco.mj_id2name(model, G, g) or "").removeprefix(prefix)]
-                semantic[g + 1], slot[g + 1], film[g + 1] = cls, k, src.film
-                part[g + 1] = _part_id(taxonomy, asset, src.part)
+            collision = [g for g in range(model.ngeom)
+                         if int(model.geom_bodyid[g]) == body and int(model.geom_group[g]) == COLLISION_GROUP]
             others.append(SceneObject(k, asset.name, body, int(model.jnt_qposadr[free]), int(model.jnt_dofadr[free]),
                                       np.array(collision)))
-    for g in range(model.ngeom):
-        if (mujoco.mj_id2name(model, G, g) or "").startswith((ARM_PREFIX, GRIPPER_PREFIX)):
-            arm[g + 1] = True
     return GraspScene(
         config=cfg,
         model=model,
-        labels=GeomLabels(semantic, slot, part, film, arm),
+        labels=labels,
         taxonomy=taxonomy,
         assets=objects,
         camera_id=oid(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA),
@@ -716,3 +675,29 @@ def _index(cfg: GraspSceneConfig, model: mujoco.MjModel, objects: tuple[ObjectAs
         others=others,
         table_geom=table,
     )
+
+
+def _scene_bag(model: mujoco.MjModel, k: int, asset: ObjectAsset, prefix: str, free: int, labels: GeomLabels,
+               seal_id: int) -> SceneBag:
+    """Bag ``k``'s bodies (its panels, lug first), hinges, collision boxes and seal geoms in the compiled model."""
+    B, J = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
+    _, layout = bag_layout(asset)
+    bodies = []
+    while mujoco.mj_name2id(model, B, f"{prefix}panel{len(bodies)}") >= 0:
+        bodies.append(named_id(model, B, f"{prefix}panel{len(bodies)}", "grasp scene"))
+    hinges = [named_id(model, J, f"{prefix}hinge{i}", "grasp scene") for i in range(1, len(bodies))]
+    collision, seal = [], []
+    for g in range(model.ngeom):
+        if int(model.geom_bodyid[g]) not in bodies:
+            continue
+        if int(model.geom_group[g]) == COLLISION_GROUP:
+            collision.append(g)
+        elif labels.part[g + 1] == seal_id:
+            seal.append(g)
+    lug_centre = np.array([(layout.lug_x[0] + layout.lug_x[1]) / 2, 0.0, LUG_HALF_THICKNESS])
+    return SceneBag(
+        index=k, name=asset.name, layout=layout, bodies=np.array(bodies),
+        qpos_adr=int(model.jnt_qposadr[free]), dof_adr=int(model.jnt_dofadr[free]),
+        hinge_qpos_adr=np.array([model.jnt_qposadr[h] for h in hinges]),
+        collision_geoms=np.array(collision), seal_geoms=np.array(seal), lug_body=bodies[0],
+        lug_local=lug_centre - np.array([layout.lug_x[0], 0.0, 0.0]))

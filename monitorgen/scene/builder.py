@@ -1,7 +1,7 @@
 """Builds a :class:`~.description.SceneDescription` into a compiled ``mujoco.MjModel`` with ``mujoco.MjSpec``.
 
-Owns the compiled model's layout and the lookup tables the capture needs (which geom is which class,
-object slot, part; which are films; which belong to the arm). Must not render: no GL here.
+Owns the compiled model's layout and the ids the capture needs (screen, camera, arm joints, object mocap
+bodies); the per-geom label tables come from :mod:`.geom_labels`. Must not render: no GL here.
 
 Layout: the static cell (``scenes/cell.xml``: table, flat monitor with the emissive textured screen, lights),
 the arm (``scenes/arm_ur5e_dh.xml``, or Menagerie's UR5e, see :mod:`.arms`) attached at ``arm_base``,
@@ -18,9 +18,10 @@ import mujoco
 import numpy as np
 
 from ..errors import MonitorgenError
-from ..labels import NO_PART, TABLE, VOID
+from ..labels import TABLE, VOID
 from .arms import ArmModel, arm_model, load_arm_spec
 from .description import ObjectAsset, Placement, SceneDescription
+from .geom_labels import GeomLabels, LabelledObject, geom_labels, named_id
 
 CELL_GROUP, ARM_GROUP, OBJECT_GROUP, FILM_GROUP = 0, 1, 2, 3
 PARK_Z = -0.5
@@ -40,21 +41,6 @@ _KINDS = {
     "mesh": mujoco.mjtGeom.mjGEOM_MESH,
 }
 PILLOW_RESOLUTION = 20
-
-
-@dataclass(frozen=True)
-class GeomLabels:
-    """Per-geom lookup tables (index = geom id + 1, so row 0 answers "no geom" from segmentation's -1).
-
-    ``semantic``: class id (table for the screen, void for cell and arm); ``slot``: pool slot or -1;
-    ``part``: part id; ``film``: transparent envelope; ``arm``: belongs to the robot.
-    """
-
-    semantic: np.ndarray
-    slot: np.ndarray
-    part: np.ndarray
-    film: np.ndarray
-    arm: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -207,10 +193,7 @@ def _add_flange_camera(spec: mujoco.MjSpec, arm: ArmModel) -> None:
 
 def _index(description: SceneDescription, model: mujoco.MjModel, arm_info: ArmModel) -> BuiltScene:
     def oid(kind: mujoco.mjtObj, name: str) -> int:
-        i = mujoco.mj_name2id(model, kind, name)
-        if i < 0:
-            raise MonitorgenError(f"scene: no {kind.name.removeprefix('mjOBJ_').lower()} named {name!r}")
-        return i
+        return named_id(model, kind, name)
 
     screen_geom = oid(mujoco.mjtObj.mjOBJ_GEOM, "screen")
     material = int(model.geom_matid[screen_geom])
@@ -226,32 +209,18 @@ def _index(description: SceneDescription, model: mujoco.MjModel, arm_info: ArmMo
     half = (world.max(axis=0) - world.min(axis=0))[:2] / 2
     screen = Screen(screen_geom, material, tex, int(model.tex_adr[tex]), (h, w, c), centre, half)
 
-    n = model.ngeom + 1
-    semantic = np.full(n, VOID, np.uint8)
-    slot = np.full(n, -1, np.int32)
-    part = np.full(n, NO_PART, np.uint8)
-    film = np.zeros(n, bool)
-    arm = np.zeros(n, bool)
-    semantic[screen_geom + 1] = screen_class(description)
-    slot_mocap = np.zeros(len(description.pool), np.int32)
-    for s, asset in enumerate(description.pool):
-        body = oid(mujoco.mjtObj.mjOBJ_BODY, f"obj{s}")
-        slot_mocap[s] = model.body_mocapid[body]
-        for g in asset.geoms:
-            gid = oid(mujoco.mjtObj.mjOBJ_GEOM, f"obj{s}/{g.name}") + 1
-            semantic[gid], slot[gid], part[gid], film[gid] = asset.class_id, s, g.part, g.film
-    arm_root = oid(mujoco.mjtObj.mjOBJ_BODY, ARM_PREFIX + arm_info.base_body)
-    for g in range(model.ngeom):
-        b = int(model.geom_bodyid[g])
-        while b not in (0, arm_root):
-            b = int(model.body_parentid[b])
-        arm[g + 1] = b == arm_root
+    objects = [LabelledObject(f"obj{s}/", asset.class_id, {g.name: (g.part, g.film) for g in asset.geoms})
+               for s, asset in enumerate(description.pool)]
+    labels = geom_labels(model, {screen_geom: screen_class(description)}, objects,
+                         oid(mujoco.mjtObj.mjOBJ_BODY, ARM_PREFIX + arm_info.base_body))
+    slot_mocap = np.array([model.body_mocapid[oid(mujoco.mjtObj.mjOBJ_BODY, f"obj{s}")]
+                           for s in range(len(description.pool))], np.int32)
     qpos_adr = np.array([model.jnt_qposadr[oid(mujoco.mjtObj.mjOBJ_JOINT, ARM_PREFIX + j)] for j in arm_info.joints])
     return BuiltScene(
         description=description,
         model=model,
         screen=screen,
-        labels=GeomLabels(semantic, slot, part, film, arm),
+        labels=labels,
         camera_id=oid(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME),
         arm_qpos_adr=qpos_adr,
         slot_mocap=slot_mocap,
