@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scene.description import ObjectAsset
+from ..scene.objectset import load_object_set
 from .scene import BagPose
 
 SURFACES = ("wood", "laminate", "plastic", "cloth", "dark_plastic", "felt", "melamine", "dark_wood")
@@ -97,21 +98,10 @@ def sample_scene(seed: int, index: int, bags: tuple[ObjectAsset, ...], others: t
 
 
 def object_models(target_class: str = "transfusion_bag") -> tuple[tuple[ObjectAsset, ...], tuple[ObjectAsset, ...]]:
-    """(bag designs, other objects): the object models of the default and bag_b object sets, each model once.
-
-    Read from the object-set files (``scenes/objects/default.toml``, ``bag_b.toml``) where
-    :mod:`monitorgen.scene.objectset` reads them, otherwise from the Python pools of
-    :mod:`monitorgen.scene.objects`.
-    """
-    pools = []
-    try:
-        from ..scene import objectset  # noqa: F401  (the object-set files' reader, where it exists)
-
-        pools = [objectset.load_object_set(name).pool for name in ("default", "bag_b")]
-    except (ImportError, AttributeError, FileNotFoundError):
-        from ..scene.objects import object_pool
-
-        pools = [object_pool("default"), object_pool("bag_b")]
+    """(bag designs, other objects): the object models of the default and bag_b object sets, each model once
+    (the sets' files ``scenes/objects/default.toml`` and ``bag_b.toml``, read by
+    :func:`monitorgen.scene.objectset.load_object_set`)."""
+    pools = [load_object_set(name).pool for name in ("default", "bag_b")]
     seen: dict[str, ObjectAsset] = {}
     for pool in pools:
         for a in pool:

@@ -292,17 +292,6 @@ def support_plane(mask: np.ndarray, labels: LabelMap, depth: np.ndarray, K: np.n
     return np.array([0.0, 0.0, float(np.median(back_project(np.stack([cols, rows], axis=1), depth, K, T)[:, 2]))])
 
 
-def support_height(mask: np.ndarray, depth: np.ndarray, K: np.ndarray, T: np.ndarray, inner_px: int = 10,
-                   outer_px: int = 40, quantile: float = 0.25) -> float:
-    """Height of the surface a bag lies on: the ``quantile`` of the world z of the ring of pixels between
-    ``inner_px`` and ``outer_px`` outside ``mask`` (the single-bag scene's estimate, whatever the labels say)."""
-    rows, cols = np.nonzero(ring(mask, inner_px, outer_px) & (depth > 0))
-    if len(rows) < 10:
-        return 0.0
-    world = back_project(np.stack([cols, rows], axis=1), depth, K, T)
-    return float(np.quantile(world[:, 2], quantile))
-
-
 def part_iou(predicted: LabelMap, truth: LabelMap, predicted_part: int, true_part: int) -> float | None:
     """IoU of one part's pixels (whole image; ids of each map's own taxonomy); None where neither has any."""
     p, t = predicted.part == predicted_part, truth.part == true_part

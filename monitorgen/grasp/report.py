@@ -39,12 +39,6 @@ def view_picture(frame) -> np.ndarray:
     return out
 
 
-def pose_picture(frame, after: np.ndarray, title: str) -> np.ndarray:
-    """Two tiles: the last trial's view with its grasp point, the cell after the lift and hold."""
-    return contact_sheet([(f"{title}: camera view", view_picture(frame)), ("after the lift and hold", after)],
-                         columns=2, tile=max(frame.view_rgb.shape[:2]))
-
-
 def scene_picture(frames: list, picks: list[dict], after: np.ndarray, title: str, tile: int = 240) -> np.ndarray:
     """One tile per pick (the view of its last trial with its grasp point) and the cell after the last pick."""
     tiles, k = [], 0

@@ -2,9 +2,9 @@
 control with a 2F-85-like gripper beside its flange camera, and the objects of a scene: transfusion bags of
 both designs (jointed, deformable) among the other classes' objects (rigid), built with ``mujoco.MjSpec``.
 
-Owns the compiled physics model, the bags' construction from the object models
-(:mod:`monitorgen.scene.objects`; the bag class is the config's ``target_class``, resolved by name), the
-per-geom label tables (the capture's :class:`~monitorgen.scene.builder.GeomLabels` with the taxonomy's ids, so
+Owns the compiled physics model, the bags' construction from the object models (the object sets' models,
+:func:`.clutter.object_models`; the bag class is the config's ``target_class``, resolved by name), the
+per-geom label tables (the capture's :class:`~monitorgen.scene.geom_labels.GeomLabels` with the taxonomy's ids, so
 :func:`monitorgen.capture.compose_ground_truth` gives the flange camera's ground truth), putting objects into
 the physics and parking a picked bag out of the cell. Must not render, plan or perceive.
 
