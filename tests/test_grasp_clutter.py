@@ -43,7 +43,8 @@ def test_scene_draws_are_seeded_hold_both_designs_and_pile_bags_last():
 @pytest.fixture(scope="module")
 def two_bags():
     """Design B flat on the table, design A dropped so that it lies partly on B's chambers, both face up."""
-    from monitorgen.grasp.scene import BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
     from monitorgen.render import CameraRenderer
 
     bags, _ = _models()
@@ -102,7 +103,8 @@ def test_ransac_plane_ignores_clutter_and_rays_meet_their_height():
 def test_sensor_depth_grasp_point_lands_on_the_lug_of_a_bag_alone():
     from monitorgen.grasp import grasp_point as G
     from monitorgen.grasp.perceive import look, target_masks
-    from monitorgen.grasp.scene import BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
     from monitorgen.grasp.trial import PickRunner, TrialConfig, locate
     from monitorgen.render import CameraRenderer
 
@@ -127,7 +129,8 @@ def test_position_controlled_arm_yields_to_the_table():
     """A pinch commanded 2 cm into the table: the pads stop on it (the arm is pushed back), nothing passes
     through it, and the joint torques stay within their limits."""
     from monitorgen.grasp.motion import Executor, Planner
-    from monitorgen.grasp.scene import ARM_GAINS, TCP_SITE, BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import ARM_GAINS, TCP_SITE, GraspSceneConfig, build_grasp_scene
 
     scene = build_grasp_scene(GraspSceneConfig(image_size=96))
     data = scene.make_data()

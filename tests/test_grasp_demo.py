@@ -54,7 +54,8 @@ def test_output_path_is_a_file(tmp_path):
 
 def test_no_seal_seen_is_a_clear_result_and_a_retry():
     from monitorgen.grasp.perceive import OraclePerception
-    from monitorgen.grasp.scene import BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
     from monitorgen.grasp.trial import PoseRunner
     from monitorgen.labels import NO_PART, SEAL, LabelMap
     from monitorgen.realism import RealismConfig
@@ -110,7 +111,8 @@ def test_a_lift_by_the_seal_end_is_not_a_success():
     import cv2
 
     from monitorgen.grasp.perceive import OraclePerception, project
-    from monitorgen.grasp.scene import BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
     from monitorgen.grasp.trial import NOT_BY_LUG, PoseRunner
     from monitorgen.labels import OTHER, SEAL, TRANSFUSION_BAG, LabelMap
     from monitorgen.realism import RealismConfig

@@ -22,7 +22,8 @@ on it, and no candidate pinch clears it."""
 def beside():
     """Design A flat on the wood table (lug at -x), a bottle beside its lug."""
     from monitorgen.grasp.clutter import object_models
-    from monitorgen.grasp.scene import BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
     from monitorgen.render import CameraRenderer
 
     bags, others = object_models("transfusion_bag")
@@ -117,7 +118,8 @@ def test_force_controlled_descent_stops_where_the_pads_meet_the_bottle_and_the_t
     from monitorgen.grasp.clutter import object_models
     from monitorgen.grasp.motion import Executor, MotionConfig, Planner, Segment
     from monitorgen.grasp.pinch import PinchConfig, guarded_down
-    from monitorgen.grasp.scene import BagPose, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
 
     _, others = object_models("transfusion_bag")
     bottle = next(o for o in others if o.name == "bottle")

@@ -31,7 +31,7 @@ def test_bag_is_five_jointed_panels_of_a_filled_bag(cell):
 
 def test_flange_camera_ground_truth_has_the_capture_parts(cell):
     from monitorgen.grasp.perceive import back_project, bag_masks, look
-    from monitorgen.grasp.scene import BagPose
+    from monitorgen.grasp.bag import BagPose
     from monitorgen.grasp.trial import PoseRunner
 
     scene, renderer = cell
@@ -55,7 +55,7 @@ def test_flange_camera_ground_truth_has_the_capture_parts(cell):
 
 
 def test_bag_lies_flat_face_down(cell):
-    from monitorgen.grasp.scene import BagPose
+    from monitorgen.grasp.bag import BagPose
 
     scene, _ = cell
     data = scene.make_data()
@@ -69,7 +69,7 @@ def test_bag_lies_flat_face_down(cell):
 def test_scripted_oracle_grasp_lifts_the_bag_and_a_miss_does_not(cell):
     from monitorgen.grasp.motion import Executor, Planner
     from monitorgen.grasp.perceive import OraclePerception
-    from monitorgen.grasp.scene import BagPose
+    from monitorgen.grasp.bag import BagPose
     from monitorgen.grasp.trial import PoseRunner
 
     scene, renderer = cell
@@ -127,7 +127,8 @@ def test_cell_labels_every_drawn_geom_and_its_pieces_as_its_model_geom():
     ``<geom>_<i>`` of one) has slot k, the class, the model geom's part (in the scene taxonomy) and film flag;
     collision boxes and the cell are unlabelled but the table; the robot is every arm/ and gripper/ geom."""
     from monitorgen.grasp.clutter import object_models
-    from monitorgen.grasp.scene import COLLISION_GROUP, GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.bag import COLLISION_GROUP
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
 
     bags, others = object_models("transfusion_bag")
     objects = (bags[1], bags[0], others[0])

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..scene.description import ObjectAsset
 from ..scene.objectset import load_object_set
-from .scene import BagPose
+from .bag import BagPose
 
 SURFACES = ("wood", "laminate", "plastic", "cloth", "dark_plastic", "felt", "melamine", "dark_wood")
 """The test sets' surfaces (D1/D2 tabletop, D3/D4 drawer floors: monitorgen.scene.surfaces.SURFACE_KINDS)."""

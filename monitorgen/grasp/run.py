@@ -37,8 +37,9 @@ import numpy as np
 from ..errors import MonitorgenError
 from ..io import read_json, write_image, write_json
 from .motion import MotionConfig
+from .bag import BagPose
 from .clutter import ClutterConfig, ClutterScene, object_models, sample_scene
-from .scene import BagPose, GraspSceneConfig
+from .scene import GraspSceneConfig
 from .trial import TrialConfig
 
 PERCEPTIONS = ("both", "network", "oracle")

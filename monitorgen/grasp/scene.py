@@ -1,28 +1,16 @@
 """The grasp cell: a table with one of the test sets' surfaces, lights, the project's arm under joint position
-control with a 2F-85-like gripper beside its flange camera, and the objects of a scene: transfusion bags of
-both designs (jointed, deformable) among the other classes' objects (rigid), built with ``mujoco.MjSpec``.
+control with a 2F-85-like gripper beside its flange camera (the sensor), an overview camera, and the objects
+of a scene: transfusion bags of both designs (jointed, deformable) among the other classes' objects (rigid),
+compiled together with ``mujoco.MjSpec``.
 
-Owns the compiled physics model, the bags' construction from the object models (the object sets' models,
-:func:`.clutter.object_models`; the bag class is the config's ``target_class``, resolved by name), the
-per-geom label tables (the capture's :class:`~monitorgen.scene.geom_labels.GeomLabels` with the taxonomy's ids, so
+Owns the cell (table, arm, gripper, cameras, parking shelf), its configuration, the compiled model with the
+indices the skill needs (:class:`GraspScene`), the per-geom label tables in the scene taxonomy's ids
+(:func:`monitorgen.scene.geom_labels.geom_labels`, as the capture's, so
 :func:`monitorgen.capture.compose_ground_truth` gives the flange camera's ground truth), putting objects into
-the physics and parking a picked bag out of the cell. Must not render, plan or perceive.
-
-A bag. Any transfusion-bag model (lug at one end, the seal at the other; design B's is mirrored so that its lug
-is at -x too, which changes nothing of its look) is cut across its length into five bodies joined by hinges
-about the bag's width axis: the lug panel (the hanging tab with its hole and the rim's end; rigid, 6 mm thick,
-so a pinch there holds), three chamber panels (the chambers' length cut in thirds; each chamber's pillow cut
-with the pieces overlapping 5 mm so no seam shows) and the port panel (the rigid seal: nozzle, cap, welded
-port film). The layout (lug extent, hinge lines, height) is read from the model's geoms by name (``lug_*``,
-``rim``, ``chamber_*_foil``, ``port_film``, ``nozzle``, ``cap``). Hinges have a small stiffness and damping
-(filled chambers resist bending a little). Mass: design A 0.45 kg, design B 0.30 kg (filled 1-litre and
-0.5-litre three-chamber bags weigh about 0.3-0.6 kg), 90 % in the chambers. Collision shapes are boxes per
-panel (group 4, never drawn); drawn geoms (groups 2 and 3) never collide. Jointed panels rather than a flex
-film: see docs/grasp.md (Limits) for what a MuJoCo flex film gave and what it did not.
-
-Other objects (bottles, medical bags) are one rigid free body each: their drawn geoms and a collision box of
-each drawn geom's bounds (a flat bag's rim stays 1.2 mm thin, its chamber as tall as it is), with a plausible
-mass (250 ml bottle 0.28 kg, IV bag 0.3 kg, pouch 0.03 kg, drainage bag 0.25 kg).
+the physics and parking a picked bag out of the cell. The objects' bodies (the bag model's panels, lug and
+hinges; the rigid others) are :mod:`.bag`'s; the object models are the object sets'
+(:func:`.clutter.object_models`; the bag class is the config's ``target_class``, resolved by name). Must not
+render, plan or perceive.
 
 The arm: position actuators on its six joints with UR5e-class gains and torque limits (shoulder and elbow
 kp 2000 N m/rad, kv 400 N m s/rad, 150 N m; wrists kp 500, kv 100, 28 N m; armature 0.1 kg m^2 of the
@@ -33,7 +21,7 @@ The fingers: position actuators whose force limit is the grip force (see ``scene
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
@@ -43,10 +31,12 @@ import numpy as np
 from ..errors import MonitorgenError
 from ..labels import PART_CLASSES
 from ..scene.arms import OWN_ARM
-from ..scene.builder import FILM_GROUP, OBJECT_GROUP, PILLOW_RESOLUTION
-from ..scene.description import SCENES_DIR, GeomPart, ObjectAsset
+from ..scene.description import SCENES_DIR, ObjectAsset
 from ..scene.geom_labels import GeomLabels, LabelledObject, geom_labels, named_id
+from ..scene.surfaces import SURFACE_KINDS, surface_texture
 from ..taxonomy import Taxonomy, default_taxonomy
+from .bag import COLLISION_GROUP, SOLID, BagPose, SceneBag, SceneObject, add_bag, add_other, scene_bag, scene_object
+from .clutter import object_models
 
 ARM_PREFIX = "arm/"
 GRIPPER_PREFIX = "gripper/"
@@ -54,10 +44,6 @@ CAMERA = ARM_PREFIX + "flange_camera"
 CAMERA_SITE = ARM_PREFIX + "flange_camera_site"
 TCP_SITE = GRIPPER_PREFIX + "tcp"
 OVERVIEW_CAMERA = "overview"
-COLLISION_GROUP = 4
-LUG_HALF_THICKNESS = 0.003
-PILLOW_OVERLAP = 0.005
-"""A cut chamber's pieces reach this far past the hinge line into their neighbours (drawn only; no seam)."""
 FINGERS = (GRIPPER_PREFIX + "finger_left", GRIPPER_PREFIX + "finger_right")
 PADS = (GRIPPER_PREFIX + "finger_left_pad", GRIPPER_PREFIX + "finger_right_pad")
 FINGER_OPEN, FINGER_CLOSED = 0.0, 0.0425
@@ -70,12 +56,6 @@ ARM_GAINS = {"shoulder_pan": (2000.0, 400.0, 150.0), "shoulder_lift": (2000.0, 4
 """(kp N m/rad, kv N m s/rad, torque limit N m) per joint: a UR5e's rated torques (150 N m for the size-3
 joints, 28 N m for the wrists) with position gains of the order MuJoCo Menagerie's UR5e uses."""
 ARM_ARMATURE = 0.1
-PAD_BITS, SOLID, THIN_FILM = 1, 3, 2
-"""Collision bits (contype = conaffinity): the pads (1) touch solids (3: table, objects, bag panels) but not the
-bags' welded rim strips (2: two 0.25 mm foils, which fold under a pad rather than hold it off, as a rigid
-strip level with a face-down lug's top would); rim strips touch solids."""
-OTHER_MASS = {"bottle": 0.28, "medical_bag_iv": 0.3, "medical_bag_pouch": 0.03, "medical_bag_drainage": 0.25}
-BAG_MASS = {"transfusion_bag": 0.45, "transfusion_bag_b": 0.30}
 
 
 @dataclass(frozen=True)
@@ -99,73 +79,6 @@ class GraspSceneConfig:
     """The class whose objects are picked (by name; ids from the taxonomy)."""
     target_part: str = "seal"
     """The part of the target class the lug lies opposite of."""
-
-
-@dataclass(frozen=True)
-class BagPose:
-    """Where an object lies: its frame's (x, y) on the table, yaw (rad), whether its front faces up, and the
-    height its underside starts at (0: on the table; above: dropped onto what lies below)."""
-
-    x: float
-    y: float
-    yaw: float
-    face_up: bool = True
-    z: float = 0.0
-
-    def to_json(self) -> dict:
-        return {"x": self.x, "y": self.y, "yaw_deg": float(np.rad2deg(self.yaw)), "face_up": self.face_up,
-                "z": self.z}
-
-
-@dataclass(frozen=True)
-class BagLayout:
-    """A bag model's geometry in its own frame (lug towards -x), read from its geoms."""
-
-    lug_x: tuple[float, float]
-    lug_half_width: float
-    bounds: tuple[float, float, float, float]
-    """x of the four hinge lines."""
-    height: float
-    """Top of the chambers above the rim's underside."""
-    rim: tuple[float, float]
-    """Half-size (x, y) of the welded rim."""
-    port: tuple[float, float, float, float]
-    """Port film: x0, x1, half-width, top."""
-    seal: tuple[float, float, float, float, float]
-    """Seal box: x0, x1, half-width, z0, z1."""
-    mirrored: bool
-    """The model's lug was at +x: it is turned half a turn about z to put it at -x."""
-
-
-@dataclass
-class SceneBag:
-    """One bag of the compiled scene: its bodies, joints and the indices the skill needs."""
-
-    index: int
-    """Its object index in the scene (instance slot)."""
-    name: str
-    layout: BagLayout
-    bodies: np.ndarray
-    qpos_adr: int
-    dof_adr: int
-    hinge_qpos_adr: np.ndarray
-    collision_geoms: np.ndarray
-    seal_geoms: np.ndarray
-    lug_body: int
-    lug_local: np.ndarray
-    """The lug's centre (the true grasp point) in the lug body's frame."""
-
-
-@dataclass
-class SceneObject:
-    """A rigid object of the scene (another class): its body and free joint."""
-
-    index: int
-    name: str
-    body: int
-    qpos_adr: int
-    dof_adr: int
-    collision_geoms: np.ndarray
 
 
 @dataclass
@@ -346,187 +259,11 @@ def _lowest(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> fl
     return low
 
 
-# --- the bag ------------------------------------------------------------------------------------------
-
-
-def _extent(geoms: list[GeomPart]) -> tuple[np.ndarray, np.ndarray]:
-    lo, hi = zip(*(g.bounds() for g in geoms))
-    return np.min(lo, axis=0), np.max(hi, axis=0)
-
-
-def mirrored(asset: ObjectAsset) -> ObjectAsset:
-    """The model turned half a turn about z (x, y -> -x, -y; every geom is symmetric under it)."""
-    return replace(asset, geoms=tuple(replace(g, pos=(-g.pos[0], -g.pos[1], g.pos[2])) for g in asset.geoms))
-
-
-def bag_layout(asset: ObjectAsset) -> tuple[ObjectAsset, BagLayout]:
-    """The bag model with its lug at -x and its layout, read from its geoms by name (see the module docstring)."""
-    by = {g.name: g for g in asset.geoms}
-    lug = [g for g in asset.geoms if g.name.startswith("lug")]
-    if not lug or "rim" not in by or "cap" not in by:
-        raise MonitorgenError(f"{asset.name}: a bag model needs lug_*, rim and cap geoms")
-    flip = _extent(lug)[0][0] > 0
-    if flip:
-        asset = mirrored(asset)
-        by = {g.name: g for g in asset.geoms}
-        lug = [g for g in asset.geoms if g.name.startswith("lug")]
-    lo, hi = _extent(lug)
-    chambers = [g for g in asset.geoms if g.name.startswith("chamber") and g.name.endswith("_foil")]
-    c_lo, c_hi = _extent(chambers)
-    step = (c_hi[0] - c_lo[0]) / 3
-    bounds = (float(c_lo[0]), float(c_lo[0] + step), float(c_lo[0] + 2 * step), float(c_hi[0]))
-    port = by.get("port_film")
-    p_lo, p_hi = _extent([port]) if port else (np.array([bounds[3], 0, 0]), np.array([bounds[3], 0, 0]))
-    seal = [by[n] for n in ("nozzle", "cap", "cap_ring") if n in by]
-    s_lo, s_hi = _extent(seal)
-    cap = by["cap"]
-    rim = by["rim"]
-    return asset, BagLayout(
-        lug_x=(float(lo[0]), float(hi[0])), lug_half_width=float(hi[1]), bounds=bounds, height=float(c_hi[2]),
-        rim=(float(rim.size[0]), float(rim.size[1])),
-        port=(float(p_lo[0]), float(p_hi[0]), float(p_hi[1]), float(p_hi[2])),
-        seal=(float(p_hi[0]), float(s_hi[0]), float(cap.size[0]), max(0.0003, float(s_lo[2])), float(s_hi[2])),
-        mirrored=bool(flip))
-
-
-def _panel_of(x: float, bounds: tuple[float, ...]) -> int:
-    return int(np.searchsorted(bounds, x))
-
-
-def split_bag_geoms(geoms: tuple[GeomPart, ...], bounds: tuple[float, ...]) -> list[list[GeomPart]]:
-    """The bag's geoms shared out to the five panels; boxes and pillows crossing a hinge line are cut there
-    into pieces (each keeps its look, part and film flag). Lug geoms get the tab's thickness."""
-    edges = (-np.inf, *bounds, np.inf)
-    panels: list[list[GeomPart]] = [[] for _ in range(len(bounds) + 1)]
-    for g in geoms:
-        if g.name.startswith("lug"):
-            g = replace(g, size=(g.size[0], g.size[1], LUG_HALF_THICKNESS),
-                        pos=(g.pos[0], g.pos[1], LUG_HALF_THICKNESS))
-        if g.kind in ("box", "pillow") and g.quat == (1.0, 0.0, 0.0, 0.0):
-            lo, hi = g.pos[0] - g.size[0], g.pos[0] + g.size[0]
-            cuts = [lo] + [b for b in bounds if lo + 1e-4 < b < hi - 1e-4] + [hi]
-            for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
-                name = g.name if len(cuts) == 2 else f"{g.name}_{k}"
-                if g.kind == "pillow":  # overlap at the cuts, so a chamber shows no seam where it is cut
-                    a, b = a - (PILLOW_OVERLAP if k > 0 else 0.0), b + (PILLOW_OVERLAP if k < len(cuts) - 2 else 0.0)
-                piece = replace(g, name=name, size=((b - a) / 2, *g.size[1:]), pos=((a + b) / 2, *g.pos[1:]))
-                panels[_panel_of((a + b) / 2, bounds)].append(piece)
-        else:
-            panels[_panel_of(g.pos[0], bounds)].append(g)
-    assert all(edges[i] <= min(p.pos[0] for p in panel) <= edges[i + 1] for i, panel in enumerate(panels))
-    return panels
-
-
-Box = tuple[tuple[float, float, float], tuple[float, float, float]]
-
-
-def _collision_boxes(layout: BagLayout, panel: int) -> list[Box]:
-    """(centre, half-size) of each collision box of a panel, in the bag frame."""
-    rim_t = 0.0005  # the welded rim: two 0.2-0.3 mm foils (drawn 1.2 mm thick, as in the capture)
-    bounds, hy = layout.bounds, layout.rim[1]
-
-    def box(x0, x1, half_y, z0, z1):
-        return ((x0 + x1) / 2, 0.0, (z0 + z1) / 2), ((x1 - x0) / 2, half_y, (z1 - z0) / 2)
-
-    if panel == 0:
-        return [box(*layout.lug_x, layout.lug_half_width, 0.0, 2 * LUG_HALF_THICKNESS),
-                box(layout.lug_x[1], bounds[0], hy, 0.0, rim_t)]
-    if panel == len(bounds):
-        p0, p1, phy, ptop = layout.port
-        s0, s1, shy, sz0, sz1 = layout.seal
-        return [box(bounds[-1], layout.rim[0], hy, 0.0, rim_t), box(p0, p1, phy, 0.0, ptop),
-                box(s0, s1, shy, sz0, sz1)]
-    return [box(bounds[panel - 1], bounds[panel], hy, 0.0, layout.height)]
-
-
-KINDS = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
-         "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE, "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-         "sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "pillow": mujoco.mjtGeom.mjGEOM_MESH}
-
-
-def _add_drawn(spec: mujoco.MjSpec, body, prefix: str, g: GeomPart, x0: float = 0.0) -> None:
-    name = f"{prefix}{g.name}"
-    mat = spec.add_material(name=name, rgba=list(g.look.rgba), specular=g.look.specular,
-                            shininess=g.look.shininess, emission=g.look.emission)
-    extra = {}
-    if g.kind == "pillow":
-        mesh = spec.add_mesh(name=name, scale=list(g.size), inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
-        mesh.make_supersphere(resolution=PILLOW_RESOLUTION, e=0.25, n=0.7)
-        extra["meshname"] = name
-    size = list(g.size) + [0.0] * (3 - len(g.size))
-    body.add_geom(name=name, type=KINDS[g.kind], size=size, pos=[g.pos[0] - x0, g.pos[1], g.pos[2]],
-                  quat=list(g.quat), material=mat.name, rgba=list(g.look.rgba), contype=0, conaffinity=0,
-                  density=0, group=FILM_GROUP if g.film else OBJECT_GROUP, **extra)
-
-
-def _add_bag(spec: mujoco.MjSpec, cfg: GraspSceneConfig, asset: ObjectAsset, prefix: str) -> None:
-    asset, layout = bag_layout(asset)
-    panels = split_bag_geoms(asset.geoms, layout.bounds)
-    n = len(panels)
-    mass = BAG_MASS.get(asset.name, 0.4)
-    masses = [0.033 * mass] + [0.3 * mass] * (n - 2) + [0.067 * mass]
-    origins = [layout.lug_x[0]] + list(layout.bounds)  # each body's frame: its lug-side edge
-    parent = spec.worldbody
-    for k, geoms in enumerate(panels):
-        x0 = origins[k]
-        pos = [x0 if k == 0 else x0 - origins[k - 1], 0.0, 0.0]
-        body = parent.add_body(name=f"{prefix}panel{k}", pos=pos)
-        if k == 0:
-            body.add_freejoint(name=f"{prefix}free")
-        else:
-            body.add_joint(name=f"{prefix}hinge{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0],
-                           pos=[0.0, 0.0, 0.0006], range=[-2.2, 2.2], stiffness=[cfg.hinge_stiffness, 0.0, 0.0],
-                           damping=[cfg.hinge_damping, 0.0, 0.0], armature=1e-4)
-        boxes = _collision_boxes(layout, k)
-        lo = min(c[0] - s[0] for c, s in boxes)
-        hi = max(c[0] + s[0] for c, s in boxes)
-        m = masses[k]  # inertia of a uniform box over the panel's footprint (fluid fills the chambers)
-        hx, hy, hz = (hi - lo) / 2, layout.rim[1], layout.height / 2
-        body.explicitinertial = True
-        body.mass = m
-        body.ipos = [(lo + hi) / 2 - x0, 0.0, hz]
-        body.inertia = [m / 3 * (hy**2 + hz**2), m / 3 * (hx**2 + hz**2), m / 3 * (hx**2 + hy**2)]
-        for j, (c, s) in enumerate(boxes):
-            film = s[2] < 0.001  # a welded rim strip: folds under a pad, so the pads pass it (see THIN_FILM)
-            bits = THIN_FILM if film else SOLID
-            body.add_geom(name=f"{prefix}collide{k}_{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(s),
-                          pos=[c[0] - x0, c[1], c[2]], group=COLLISION_GROUP, contype=bits, conaffinity=bits,
-                          condim=4, friction=[cfg.bag_friction, 0.005, 0.0001], density=0, rgba=[1, 0, 0, 0.3])
-        for g in geoms:
-            _add_drawn(spec, body, prefix, g, x0)
-        parent = body
-
-
-def _add_other(spec: mujoco.MjSpec, cfg: GraspSceneConfig, asset: ObjectAsset, prefix: str) -> None:
-    body = spec.worldbody.add_body(name=f"{prefix}body")
-    body.add_freejoint(name=f"{prefix}free")
-    lo, hi = asset.bounds()
-    lo = np.maximum(lo, [-np.inf, -np.inf, 0.0])
-    m = OTHER_MASS.get(asset.name, 0.2)
-    half = (hi - lo) / 2
-    body.explicitinertial = True
-    body.mass = m
-    body.ipos = list((lo + hi) / 2)
-    body.inertia = [m / 3 * (half[1]**2 + half[2]**2), m / 3 * (half[0]**2 + half[2]**2),
-                    m / 3 * (half[0]**2 + half[1]**2)]
-    for j, g in enumerate(asset.geoms):  # one box per drawn geom (its bounds): a flat bag's rim stays flat
-        glo, ghi = g.bounds()
-        glo = np.maximum(glo, [-np.inf, -np.inf, 0.0])
-        body.add_geom(name=f"{prefix}collide{j}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                      size=list(np.maximum((ghi - glo) / 2, 0.0003)), pos=list((glo + ghi) / 2),
-                      group=COLLISION_GROUP, contype=SOLID, conaffinity=SOLID, condim=4,
-                      friction=[cfg.bag_friction, 0.005, 0.0001], density=0, rgba=[1, 0, 0, 0.3])
-    for g in asset.geoms:
-        _add_drawn(spec, body, prefix, g)
-
-
 # --- the cell -----------------------------------------------------------------------------------------
 
 
 def _table_texture(size: int, cfg: GraspSceneConfig) -> np.ndarray:
     """The table's surface (monitorgen.scene.surfaces, the test scenes' generator)."""
-    from ..scene.surfaces import SURFACE_KINDS, surface_texture
-
     if cfg.surface not in SURFACE_KINDS:
         raise MonitorgenError(f"grasp scene: surface {cfg.surface!r} is not one of {', '.join(SURFACE_KINDS)}")
     return surface_texture(cfg.surface, size, np.random.default_rng(cfg.table_texture_seed))
@@ -562,8 +299,6 @@ def build_grasp_scene(cfg: GraspSceneConfig = GraspSceneConfig(), with_bag: bool
             raise MonitorgenError(f"{path}: scene file not found")
     taxonomy = default_taxonomy() if taxonomy is None else taxonomy
     if objects is None:  # the single-bag scene: the first bag design of the object models
-        from .clutter import object_models
-
         objects = object_models(cfg.target_class)[0][:1]
     objects = tuple(objects)
     spec = mujoco.MjSpec.from_file(str(cfg.cell_xml))
@@ -593,9 +328,9 @@ def build_grasp_scene(cfg: GraspSceneConfig = GraspSceneConfig(), with_bag: bool
     if with_bag:
         for k, asset in enumerate(objects):
             if asset.class_name == cfg.target_class:
-                _add_bag(spec, cfg, asset, f"obj{k}/")
+                add_bag(spec, asset, f"obj{k}/", cfg.hinge_stiffness, cfg.hinge_damping, cfg.bag_friction)
             else:
-                _add_other(spec, cfg, asset, f"obj{k}/")
+                add_other(spec, asset, f"obj{k}/", cfg.bag_friction)
     try:
         model = spec.compile()
     except ValueError as e:
@@ -649,13 +384,9 @@ def _index(cfg: GraspSceneConfig, model: mujoco.MjModel, objects: tuple[ObjectAs
         prefix = f"obj{k}/"
         free = oid(J, f"{prefix}free")
         if asset.class_name == cfg.target_class:
-            bags.append(_scene_bag(model, k, asset, prefix, free, labels, seal_id))
+            bags.append(scene_bag(model, k, asset, prefix, free, labels, seal_id))
         else:
-            body = oid(B, f"{prefix}body")
-            collision = [g for g in range(model.ngeom)
-                         if int(model.geom_bodyid[g]) == body and int(model.geom_group[g]) == COLLISION_GROUP]
-            others.append(SceneObject(k, asset.name, body, int(model.jnt_qposadr[free]), int(model.jnt_dofadr[free]),
-                                      np.array(collision)))
+            others.append(scene_object(model, k, asset, prefix, free))
     return GraspScene(
         config=cfg,
         model=model,
@@ -676,28 +407,3 @@ def _index(cfg: GraspSceneConfig, model: mujoco.MjModel, objects: tuple[ObjectAs
         table_geom=table,
     )
 
-
-def _scene_bag(model: mujoco.MjModel, k: int, asset: ObjectAsset, prefix: str, free: int, labels: GeomLabels,
-               seal_id: int) -> SceneBag:
-    """Bag ``k``'s bodies (its panels, lug first), hinges, collision boxes and seal geoms in the compiled model."""
-    B, J = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
-    _, layout = bag_layout(asset)
-    bodies = []
-    while mujoco.mj_name2id(model, B, f"{prefix}panel{len(bodies)}") >= 0:
-        bodies.append(named_id(model, B, f"{prefix}panel{len(bodies)}", "grasp scene"))
-    hinges = [named_id(model, J, f"{prefix}hinge{i}", "grasp scene") for i in range(1, len(bodies))]
-    collision, seal = [], []
-    for g in range(model.ngeom):
-        if int(model.geom_bodyid[g]) not in bodies:
-            continue
-        if int(model.geom_group[g]) == COLLISION_GROUP:
-            collision.append(g)
-        elif labels.part[g + 1] == seal_id:
-            seal.append(g)
-    lug_centre = np.array([(layout.lug_x[0] + layout.lug_x[1]) / 2, 0.0, LUG_HALF_THICKNESS])
-    return SceneBag(
-        index=k, name=asset.name, layout=layout, bodies=np.array(bodies),
-        qpos_adr=int(model.jnt_qposadr[free]), dof_adr=int(model.jnt_dofadr[free]),
-        hinge_qpos_adr=np.array([model.jnt_qposadr[h] for h in hinges]),
-        collision_geoms=np.array(collision), seal_geoms=np.array(seal), lug_body=bodies[0],
-        lug_local=lug_centre - np.array([layout.lug_x[0], 0.0, 0.0]))

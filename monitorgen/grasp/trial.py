@@ -48,9 +48,10 @@ from ..render import CameraRenderer
 from . import fit as F
 from . import grasp_point as G
 from . import pinch as P
+from .bag import LUG_HALF_THICKNESS, BagPose
 from .motion import Executor, MotionConfig, Planner, Segment
 from .perceive import View, back_project, look, part_iou, project, ray_to_height, support_plane, target_masks
-from .scene import FINGER_OPEN, LUG_HALF_THICKNESS, BagPose, GraspScene
+from .scene import FINGER_OPEN, GraspScene
 
 LUG_AT_BORDER = "lug at the image border"
 UNREACHABLE = "grasp point out of reach"
