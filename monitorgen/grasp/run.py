@@ -29,18 +29,24 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from ..errors import MonitorgenError
-from ..io import read_json, write_image, write_json
-from .motion import MotionConfig
+from ..gl import require_mujoco
+from ..io import read_image, read_json, write_image, write_json
+from ..realism import RealismConfig
+from ..render import CameraRenderer
 from .bag import BagPose
 from .clutter import ClutterConfig, ClutterScene, object_models, sample_scene
-from .scene import GraspSceneConfig
-from .trial import TrialConfig
+from .motion import MotionConfig, Planner
+from .perceive import OraclePerception, load_network
+from .report import format_table, pose_sheet, scene_picture, summary, write_gif
+from .scene import GraspSceneConfig, build_grasp_scene
+from .trial import PickRunner, TrialConfig
 
 PERCEPTIONS = ("both", "network", "oracle")
 FUSIONS = ("M_B", "M_C", "M_T", "M_P")
@@ -232,37 +238,19 @@ GIF_FPS, GIF_SIZE = 10.0, 256
 
 def run_grasp(cfg: GraspConfig) -> dict:
     """Run (or resume) the demo described by ``cfg``; returns the report (also written to OUT)."""
-    from dataclasses import replace
-
-    from tqdm import tqdm
-
     cfg.validate()
     check_out(cfg)
     ensure_checkpoint(cfg)
     perceptions = {}
-    from .perceive import OraclePerception, load_network
-
     if cfg.needs_network:
         perceptions["network"] = load_network(cfg.checkpoint, cfg.fusion)
-    from ..gl import require_mujoco
-
     require_mujoco()
-    from ..io import read_image
-    from ..realism import RealismConfig
-    from ..render import CameraRenderer
-    from .motion import Planner
-    from .report import format_table, scene_picture, pose_sheet, summary, write_gif
-    from .scene import build_grasp_scene
-    from .trial import PickRunner
-
     out = cfg.out
-    size = cfg.scene.image_size
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "run.json", {"format": "monitorgen-grasp-run", "arguments": cfg.arguments()})
     results: dict[str, list[dict]] = {name: [] for name, _, _ in cfg.runs}
     planner = None
     t_start = time.perf_counter()
-    single = cfg.scene_kind == "single"
     with tqdm(total=cfg.poses * len(cfg.runs), desc=f"grasp ({cfg.scene_kind})", unit="scene", file=sys.stderr,
               disable=not cfg.progress, dynamic_ncols=True) as bar:
         for i in range(cfg.poses):
@@ -271,43 +259,64 @@ def run_grasp(cfg: GraspConfig) -> dict:
                 if name not in todo:
                     results[name].append(read_json(scene_path(out, name, i)))
                     bar.update(1)
-            if not todo:
+            if todo:
+                planner = _run_scene(cfg, i, todo, perceptions, planner, results, bar)
+    return _write_report(cfg, results, perceptions, t_start)
+
+
+def _run_scene(cfg: GraspConfig, i: int, todo: set[str], perceptions: dict, planner: Planner | None,
+               results: dict[str, list[dict]], bar) -> Planner:
+    """Scene ``i`` compiled once and picked by every run in ``todo`` (records appended to ``results``); the
+    planner (built on the first scene's model, then shared)."""
+    size = cfg.scene.image_size
+    plan = scene_plan(cfg, i)
+    scene_cfg = replace(cfg.scene, surface=plan.surface, table_texture_seed=plan.texture_seed)
+    scene = build_grasp_scene(scene_cfg, objects=plan.objects, taxonomy=None)
+    if planner is None:
+        planner = Planner(scene, cfg.motion)
+    renderer = CameraRenderer(scene.model, size, size)
+    gif_renderer = CameraRenderer(scene.model, GIF_SIZE, GIF_SIZE) if cfg.gif and i == 0 else None
+    try:
+        for k, (name, perception, depth) in enumerate(cfg.runs):
+            if name not in todo:
                 continue
-            plan = scene_plan(cfg, i)
-            scene_cfg = replace(cfg.scene, surface=plan.surface, table_texture_seed=plan.texture_seed)
-            scene = build_grasp_scene(scene_cfg, objects=plan.objects, taxonomy=None)
-            if planner is None:
-                planner = Planner(scene, cfg.motion)
-            renderer = CameraRenderer(scene.model, size, size)
-            gif_renderer = CameraRenderer(scene.model, GIF_SIZE, GIF_SIZE) if cfg.gif and i == 0 else None
-            try:
-                for k, (name, perception, depth) in enumerate(cfg.runs):
-                    if name not in todo:
-                        continue
-                    percept = perceptions.get(perception) or OraclePerception(scene.taxonomy)
-                    runner = PickRunner(scene, renderer, percept, RealismConfig(enabled=cfg.realism),
-                                        replace(cfg.trial, depth=depth), cfg.motion, planner)
-                    gif = _GifRecorder(scene, gif_renderer, GIF_FPS) if gif_renderer is not None and k == 0 else None
-                    picks, frames = runner.run_scene(list(plan.poses), np.random.default_rng([cfg.seed, i, 1]), gif,
-                                                     max_picks=1 if single else None)
-                    renderer.update(runner.data, scene.overview_id)
-                    after = renderer.rgb()
-                    bags = [b.index for b in scene.bags]
-                    record = {"index": i, "scene": plan.to_json(), "bags": bags,
-                              "bag_models": [b.name for b in scene.bags], "picks": picks,
-                              "picked": sorted(p["picked"] for p in picks if p["picked"] is not None)}
-                    path = scene_path(out, name, i)
-                    write_image(path.with_suffix(".jpg"),
-                                scene_picture(frames, picks, after, f"{name} scene {i}"), jpeg_quality=85)
-                    if gif is not None:
-                        write_gif(out / "grasp_demo.gif", gif.frames, GIF_FPS)
-                    write_json(path, record)  # last: the scene counts as done only once everything is on disk
-                    results[name].append(record)
-                    bar.update(1)
-            finally:
-                renderer.close()
-                if gif_renderer is not None:
-                    gif_renderer.close()
+            percept = perceptions.get(perception) or OraclePerception(scene.taxonomy)
+            runner = PickRunner(scene, renderer, percept, RealismConfig(enabled=cfg.realism),
+                                replace(cfg.trial, depth=depth), cfg.motion, planner)
+            gif = _GifRecorder(scene, gif_renderer, GIF_FPS) if gif_renderer is not None and k == 0 else None
+            results[name].append(_pick_scene(cfg, i, name, plan, runner, renderer, gif))
+            bar.update(1)
+    finally:
+        renderer.close()
+        if gif_renderer is not None:
+            gif_renderer.close()
+    return planner
+
+
+def _pick_scene(cfg: GraspConfig, i: int, name: str, plan: ClutterScene, runner: PickRunner,
+                renderer: CameraRenderer, gif: _GifRecorder | None) -> dict:
+    """One run's picks in scene ``i``: its picture (and the GIF), then its record, written last (the scene counts
+    as done only once everything is on disk); returns the record."""
+    scene = runner.scene
+    picks, frames = runner.run_scene(list(plan.poses), np.random.default_rng([cfg.seed, i, 1]), gif,
+                                     max_picks=1 if cfg.scene_kind == "single" else None)
+    renderer.update(runner.data, scene.overview_id)
+    after = renderer.rgb()
+    bags = [b.index for b in scene.bags]
+    record = {"index": i, "scene": plan.to_json(), "bags": bags,
+              "bag_models": [b.name for b in scene.bags], "picks": picks,
+              "picked": sorted(p["picked"] for p in picks if p["picked"] is not None)}
+    path = scene_path(cfg.out, name, i)
+    write_image(path.with_suffix(".jpg"), scene_picture(frames, picks, after, f"{name} scene {i}"), jpeg_quality=85)
+    if gif is not None:
+        write_gif(cfg.out / "grasp_demo.gif", gif.frames, GIF_FPS)
+    write_json(path, record)
+    return record
+
+
+def _write_report(cfg: GraspConfig, results: dict[str, list[dict]], perceptions: dict, t_start: float) -> dict:
+    """The report over every run's scenes (and the report run's pose sheet), written to OUT; returned."""
+    out = cfg.out
     for name in results:
         results[name].sort(key=lambda r: r["index"])
     main = cfg.runs[0][0]
