@@ -30,8 +30,12 @@ $(STAMP): pyproject.toml
 demo: setup gl
 	$(PY) -m monitorgen.demo --out $(DEMO_DIR)
 
+# The suite in two pytest-xdist workers of one thread each, a test file per worker at a time (module fixtures
+# are built once): 107 s against 152 s for one process of two threads on a 2-core AMD EPYC (735 tests).
+# TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= 2
 test: setup gl
-	$(PY) -m pytest -q
+	OMP_NUM_THREADS=1 $(PY) -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile)
 
 # One table at the end, all figures in out/bench.json (docs/scale.md); the long scale ladder:
 # make bench BENCH_SCALE_POSES=10,100,1000
@@ -140,9 +144,10 @@ $(EXAMPLE_DIR)/eval/results.json: $(EXAMPLE_DIR)/run/val_scores.json $(EXAMPLE_D
 
 # `make grasp-demo`: in 15 clutter scenes (3-6 objects, bags of both designs overlapping) the arm picks every
 # transfusion bag by its lug, opposite the seal the network finds, the depth from the simulated RGB-D sensor; the
-# network with sensor and with clean depth and the oracle side by side (monitorgen grasp; docs/grasp.md; the
-# single-bag quick check: GRASP_ARGS="--scene single"); writes $(GRASP_DIR)/grasp_report.json (the table is
-# printed), per-scene pictures and grasp_demo.gif. Runs `make train` when its checkpoint is missing; re-running
+# network and the oracle side by side, both with the sensor's depth (monitorgen grasp; docs/grasp.md; the clean
+# depth's run too: GRASP_ARGS="--depth both"; the single-bag quick check: GRASP_ARGS="--scene single"); writes
+# $(GRASP_DIR)/grasp_report.json (the table and the failures by cause are printed), per-scene pictures and
+# grasp_demo.gif (the first clutter scene, whole). Runs `make train` when its checkpoint is missing; re-running
 # resumes (a kill loses at most the scene in flight). One thread: the network's
 # inference takes 0.3 s an image so, and 2-12 s with 2 threads on the shared 2 cores (measured, docs/grasp.md).
 GRASP_DIR ?= out/grasp
