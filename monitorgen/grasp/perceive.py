@@ -4,7 +4,13 @@ the oracle: the ground truth itself), the target objects with their parts, and t
 
 Owns the camera's picture of the grasp cell and the conversion from a label map and a depth image to world
 points. Must not move the arm or step the physics; the network is used through :mod:`model.checkpoint` and
-:func:`model.predict.predict_image` only. Class and part ids come from the perception's taxonomy, by name.
+:func:`model.predict.predict_image` only (a forward hook on its part head reads the part logits of the same
+pass). Class and part ids come from the perception's taxonomy, by name.
+
+What the network says of its own masks (:class:`Confidence`, for :mod:`.confidence`): each instance's detection
+score (``scores[instance_index[k - 1]]`` for instance id ``k``) and the part head's probabilities
+``softmax(part_logits)`` (channel ``j`` is part id ``j``), cropped to the resized input and resized bilinearly
+to the image.
 
 Back-projection (OpenCV camera convention, as the capture's manifest defines ``K`` and ``world_T_camera``):
 pixel ``(u, v)`` (column, row) with depth ``z`` along the optical axis is the camera point
@@ -30,7 +36,7 @@ With the clean depth the same steps run on the renderer's exact depth (the front
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -103,8 +109,37 @@ def look(scene: GraspScene, data: mujoco.MjData, renderer: CameraRenderer, rng: 
     return View(rgb, depth.astype(np.float32), truth, K, world_T_camera(data, scene.camera_id), sensed)
 
 
+@dataclass
+class Confidence:
+    """The network's own confidence in a label map: instance id -> detection score, and per part its
+    probability image (:meth:`part_probability`)."""
+
+    scores: dict[int, float]
+    part_probs: np.ndarray
+    """(P, h, w) float32: the part head's softmax at the network's input resolution (the resized image)."""
+    size: tuple[int, int]
+    """The image's (H, W)."""
+    _resized: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def part_probability(self, part_id: int) -> np.ndarray:
+        """(H, W) float32: the probability of part ``part_id`` at every image pixel (bilinear from the network's
+        resolution; computed once a part)."""
+        if part_id not in self._resized:
+            p = np.ascontiguousarray(self.part_probs[part_id])
+            H, W = self.size
+            self._resized[part_id] = p if p.shape == (H, W) else cv2.resize(p, (W, H), interpolation=cv2.INTER_LINEAR)
+        return self._resized[part_id]
+
+
+def perceive(perception, view: View) -> tuple[LabelMap, Confidence | None]:
+    """A perception's label map of ``view`` and its :class:`Confidence` (None for one without, the oracle)."""
+    own = getattr(perception, "perceive", None)
+    return own(view) if own is not None else (perception(view), None)
+
+
 class OraclePerception:
-    """The simulator's ground truth as the perception (separates perception errors from control)."""
+    """The simulator's ground truth as the perception (separates perception errors from control); it has no
+    confidence of its own (its labels are exact)."""
 
     name = "oracle"
 
@@ -142,10 +177,27 @@ class NetworkPerception:
         torch.set_grad_enabled(False)
 
     def __call__(self, view: View) -> LabelMap:
+        return self.perceive(view)[0]
+
+    def perceive(self, view: View) -> tuple[LabelMap, Confidence]:
+        """The label map and the network's confidence, from one forward pass (see the module docstring)."""
+        import torch  # lazy: an oracle-only run never imports torch
+
         from model.predict import predict_image
 
-        label_map, _ = predict_image(self.net, view.rgb, self.fusion)
-        return label_map
+        captured: list = []
+        hook = self.net.part_head.register_forward_hook(lambda _m, _i, out: captured.append(out))
+        try:
+            label_map, output = predict_image(self.net, view.rgb, self.fusion)
+        finally:
+            hook.remove()
+        H, W = view.rgb.shape[:2]
+        s = 1.0 if self.net.config.input_size is None else self.net.config.input_size / max(H, W)
+        h, w = max(1, round(H * s)), max(1, round(W * s))
+        probs = torch.softmax(captured[-1][0, :, :h, :w].float(), dim=0).numpy()
+        index = output["instance_index"].tolist()
+        scores = {k + 1: float(output["scores"][i]) for k, i in enumerate(index)}
+        return label_map, Confidence(scores, probs, (H, W))
 
 
 def load_network(checkpoint: Path, fusion: str = "M_P") -> NetworkPerception:

@@ -8,13 +8,22 @@ caller does, atomically) and must not draw randomness from anywhere but the gene
 A trial. (1) The arm moves the flange camera to a look pose: the first trial of a pick from the fixed
 overview look above the work area, each retry from a new view centred on the last target's estimate
 (distance, elevation and azimuth drawn from the scene's generator). (2) The camera's view goes through the
-perception: a label map. (3) Every instance of the target class (by name, in the perception's taxonomy) with
-its seal part gives a candidate grasp point (:func:`locate`: on the table plane from the depth, metres), and
-each such bag its candidate pinches, checked against the depth (:func:`.fit.choose`: both fingers' footprints
-and the palm's path in the height map; the straight pinch, turned, further in, shifted sideways; pinches that
-failed earlier in the pick excluded). The robot takes a bag whose pinch fits first, then a whole one (its
-length matches a known design: a bag partly under another looks short), then the smaller change of pinch,
-then the free one (the fewest pixels of other objects in the fingers' footprint), then the longest. Where no
+perception: a label map, and the network's confidence in it (detection scores, part probabilities; none for
+the oracle). (3) Every instance of the target class (by name, in the perception's taxonomy) with its seal part
+gives a candidate grasp point (:func:`.candidate.locate`: on the table plane from the depth, metres) and its
+cues (:mod:`.confidence`: the instance's score, the seal's probability mass and its share at the seal's end,
+the length and width against the object models' designs; a mask longer or wider than any design, or with too
+faint a seal, is rejected with that reason), and each plausible bag its candidate pinches, checked against the
+depth (:func:`.fit.choose`: both fingers' footprints and the palm's path in the height map; the straight pinch,
+turned, further in, shifted sideways; pinches that failed earlier in the pick excluded). The robot takes a
+trusted bag first (score and seal end share above their thresholds), then one whose pinch fits, then a whole
+one (its length matches a known design: a bag partly under another looks short), then the smaller change of
+pinch, then the free one (the fewest pixels of other objects in the fingers' footprint), then the more trusted,
+then the longest (:meth:`.candidate.Candidate.key`). Where the chosen bag's cues disagree (rejected, not
+trusted, not whole, or no grasp point from a seen bag) and the perception has a confidence of its own, the
+flange camera looks at it once more from another view (``second_distance`` from its centroid at
+``second_elevation_deg``, from across its axis) and the second view's candidate of the same bag replaces it
+where it is more trusted (:func:`.candidate.second_choice`). Where no
 bag's pinch fits, the least blocked pinch is tried; once such a pinch has failed in the pick, the next trial
 first pushes the bag away from what blocks it (:func:`.fit.push_plan`, :func:`.pinch.push`) and looks again.
 Where the chosen bag touches the image border the camera re-centres on it once within the trial. No target,
@@ -45,12 +54,14 @@ import numpy as np
 
 from ..realism import RealismConfig
 from ..render import CameraRenderer
+from . import confidence as C
 from . import fit as F
 from . import grasp_point as G
 from . import pinch as P
 from .bag import LUG_HALF_THICKNESS, BagPose
+from .candidate import Candidate, footprint_blocked, locate, lug_at_border, second_choice, same_bag, touches_border
 from .motion import Executor, MotionConfig, Planner, Segment
-from .perceive import View, back_project, look, part_iou, project, ray_to_height, support_plane, target_masks
+from .perceive import Confidence, View, look, part_iou, perceive, project, ray_to_height, support_plane, target_masks
 from .scene import FINGER_OPEN, GraspScene
 
 LUG_AT_BORDER = "lug at the image border"
@@ -85,8 +96,16 @@ class TrialConfig:
     depth: str = "sensor"
     """Which depth the grasp's 3-D point comes from: ``sensor`` (the simulated RGB-D camera) or ``clean``."""
     lug_thickness: float = 2 * LUG_HALF_THICKNESS
-    bag_lengths: tuple[float, ...] = (0.1995, 0.1675)
-    """The known bag designs' lengths (lug end to cap end), m: A 0.19 m bag + cap, B 0.16 m."""
+    confidence: C.ConfidenceConfig = C.ConfidenceConfig()
+    """The candidates' cues: score, seal mass and end, length and width against the object models' designs
+    (:mod:`.confidence`)."""
+    second_look: bool = True
+    """Where the chosen bag's cues disagree (and the perception has a confidence of its own), look at it once
+    more from another view and keep the more trusted of the two looks' views of it."""
+    second_distance: float = 0.32
+    second_elevation_deg: float = 70.0
+    match_distance: float = 0.04
+    """The second look's candidate is the same bag where its mask's centroid lies within this of the first's, m."""
     lug_length: float | None = 0.018
     """The far strip whose principal axis refines the closing direction (the lug is 20-22 mm long), m."""
     lug_radius: float = 0.015
@@ -127,99 +146,6 @@ class Frame:
     part_id: int = 0
 
 
-@dataclass
-class Candidate:
-    """A perceived target with its grasp point (or why none), how free and whole it looks, and the pinch
-    chosen for it (:func:`.fit.choose`: the first candidate pinch that fits, None where none does)."""
-
-    target: object
-    result: G.GraspPoint | G.NoGrasp
-    point: np.ndarray | None = None
-    blocked: float = 1.0
-    whole: bool = False
-    pinch: F.Pinch | None = None
-    verdict: F.Verdict | None = None
-    checked: int = 0
-    fallback: F.Pinch | None = None
-    support_z: float = 0.0
-
-    @property
-    def fits(self) -> bool:
-        return self.pinch is not None
-
-    def key(self) -> tuple:
-        ok = isinstance(self.result, G.GraspPoint)
-        length = self.result.length if ok else 0.0
-        change = self.pinch.change if self.pinch is not None else 99.0
-        return (not ok, not self.fits, not self.whole, self.blocked > 0.05, round(change, 2),
-                round(self.blocked, 3), -length)
-
-    def choice(self) -> dict:
-        """What the report records of the pinch chosen for this target (or why none fits)."""
-        v = self.verdict
-        out = {"fits": self.fits, "checked": self.checked, "why_not": None if v is None else v.reason,
-               "too_high_points": None if v is None else list(v.high)}
-        p = self.pinch or self.fallback
-        if p is not None:
-            out.update(turn_deg=float(np.rad2deg(p.turn)), inset_mm=float(1000 * p.inset),
-                       shift_mm=float(1000 * p.shift))
-        return out
-
-
-def locate(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, ...], cfg: TrialConfig,
-           clearance: float, rng: np.random.Generator) -> tuple[G.GraspPoint | G.NoGrasp, np.ndarray | None]:
-    """A target's grasp point (2-D, metres) and its 3-D pinch point (fingertip height), see :mod:`.perceive`."""
-    K, T = view.K, view.world_T_camera
-    plane = support_plane(target.mask, labels, depth, K, T, stuff_ids, rng)
-    bag_px, seal_px = G.mask_points(target.mask), G.mask_points(target.part)
-    support = float(plane[2])
-    result: G.GraspPoint | G.NoGrasp = G.NoGrasp(G.NO_BAG)
-    for _ in range(2):  # the points at the plane's height, then at the lug's as the depth shows it
-        height = support + cfg.lug_thickness / 2
-        bag_w = ray_to_height(bag_px, K, T, height)
-        seal_w = ray_to_height(seal_px, K, T, height) if len(seal_px) else np.zeros((0, 3))
-        result = G.grasp_from_points(bag_w[:, :2], seal_w[:, :2], cfg.inset, lug_length=cfg.lug_length)
-        if not isinstance(result, G.GraspPoint):
-            return result, None
-        g = result.point
-        plane_z = float(plane[0] * g[0] + plane[1] * g[1] + plane[2])
-        # the lug's strip: from the far end 2 insets in along the axis, within lug_radius across it (on a
-        # face-down bag the rim just inside the lug lies 15 mm up: it must not count)
-        d = bag_w[:, :2] - g
-        near = (np.abs(d @ result.closing) < cfg.lug_radius) & (np.abs(d @ result.axis) < cfg.inset)
-        px = bag_px[near]
-        px = px[depth[px[:, 1].astype(int), px[:, 0].astype(int)] > 0]
-        lug_support = plane_z
-        if len(px) >= 8:
-            top = float(np.quantile(back_project(px, depth, K, T)[:, 2], cfg.lug_top_quantile))
-            lug_support = max(plane_z, top - cfg.lug_thickness)
-        if abs(lug_support - support) < 0.001:
-            support = lug_support
-            break
-        support = lug_support
-    return result, np.array([*result.point, support + clearance])
-
-
-def footprint_blocked(target, labels, result: G.GraspPoint, point: np.ndarray, view: View, cfg: TrialConfig
-                      ) -> float:
-    """Share of the fingers' footprint (a rectangle about the grasp point, across x along the bag's axis)
-    whose pixels show another object (any thing instance other than the target)."""
-    a, n = np.r_[result.axis, 0.0], np.r_[result.closing, 0.0]
-    across, along = cfg.footprint
-    corners = [point + sx * across * n + sy * along * a for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
-    px = project(np.array(corners), view.K, view.world_T_camera)
-    import cv2
-
-    poly = np.zeros(labels.semantic.shape, np.uint8)
-    cv2.fillConvexPoly(poly, np.round(px).astype(np.int32), 1)
-    inside = poly > 0
-    total = int(inside.sum())
-    if total == 0:
-        return 1.0
-    other = (labels.instance > 0) & ~target.mask
-    return float((other & inside).sum() / total)
-
-
 class PickRunner:
     """Runs the picks of scenes (physics data, planner and renderer reused across a scene's picks)."""
 
@@ -236,6 +162,7 @@ class PickRunner:
         self.part_id = tax.part_id(scene.config.target_class, scene.config.target_part)
         self.stuff_ids = tuple(tax.stuff_ids)
         self.true_part_id = scene.target_part_id
+        self.designs = C.design_sizes(scene.config.target_class)
         q = self.planner.look(np.array(cfg.look_target), cfg.look_distance, np.pi / 2, 0.0)
         if q is None:
             raise RuntimeError("the overview look is out of reach")
@@ -254,8 +181,20 @@ class PickRunner:
                 return q
         return self.q_overview
 
-    def _candidates(self, view: View, labels, rng: np.random.Generator, memory: F.FailureMemory | None = None
-                    ) -> list[Candidate]:
+    def _cues(self, target, result: G.GraspPoint, point: np.ndarray, view: View, conf: Confidence | None) -> C.Cues:
+        """The candidate's cues (:func:`.confidence.cues`): its mask on the lug's plane, the seal's probability
+        there (the network's, else the seal mask as 0 / 1) and its detection score (else 1)."""
+        px = G.mask_points(target.mask)
+        height = point[2] - self.motion.fingertip_clearance + self.cfg.lug_thickness / 2
+        xy = ray_to_height(px, view.K, view.world_T_camera, height)[:, :2]
+        rows, cols = px[:, 1].astype(int), px[:, 0].astype(int)
+        seal = (conf.part_probability(self.part_id) if conf is not None else target.part.astype(np.float32))
+        score = 1.0 if conf is None else conf.scores.get(int(target.instance), 0.0)
+        return C.cues(xy, seal[rows, cols], score, result.far_end, result.axis, result.length, self.designs,
+                      self.cfg.confidence)
+
+    def _candidates(self, view: View, labels, rng: np.random.Generator, memory: F.FailureMemory | None = None,
+                    conf: Confidence | None = None) -> list[Candidate]:
         c = self.cfg
         depth = view.sensor_depth if c.depth == "sensor" and view.sensor_depth is not None else view.depth
         memory = F.FailureMemory() if memory is None else memory
@@ -266,9 +205,16 @@ class PickRunner:
         for t in target_masks(labels, self.class_id, self.part_id):
             result, point = locate(t, labels, view, depth, self.stuff_ids, c, self.motion.fingertip_clearance, rng)
             cand = Candidate(t, result, point)
+            cand.centre = ray_to_height(G.mask_points(t.mask), view.K, view.world_T_camera, 0.005)[:, :2].mean(axis=0)
             if isinstance(result, G.GraspPoint):
+                cand.seen = result
+                cand.cues = self._cues(t, result, point, view, conf)
+                cand.whole = cand.cues.whole
+                if cand.cues.rejected is not None:
+                    cand.result = G.NoGrasp(cand.cues.rejected)
+                    out.append(cand)
+                    continue
                 cand.blocked = footprint_blocked(t, labels, result, point, view, c)
-                cand.whole = min(abs(result.length - L) for L in c.bag_lengths) < 0.02
                 cand.support_z = float(table[0] * point[0] + table[1] * point[1] + table[2])
                 straight = F.Pinch(point, result.closing)
                 if c.check_fit:
@@ -277,7 +223,7 @@ class PickRunner:
                         point, result.closing, result.axis, hm, t.instance, lug_under, memory, c.fit, c.inset)
                 else:
                     cand.pinch, cand.fallback = straight, straight
-                if _lug_at_border(t.mask, result, view, c):
+                if lug_at_border(t.mask, result, view, c):
                     cand.result = G.NoGrasp(LUG_AT_BORDER)
             out.append(cand)
         out.sort(key=Candidate.key)
@@ -329,6 +275,8 @@ class PickRunner:
                       "seal_iou": part_iou(labels, view.ground_truth, self.part_id, self.true_part_id)}
             if seen["pushes"]:
                 record["pushes"] = seen["pushes"]
+            if seen["second_look"] is not None:
+                record["second_look"] = seen["second_look"]
             frame = Frame(view.rgb, labels, None, None, self.class_id, self.part_id)
             frames.append(frame)
             held = self._attempt(best, view, record, frame, memory)
@@ -360,7 +308,7 @@ class PickRunner:
         after a push (where no pinch fits for any bag) once more from the look pose."""
         s, d, c = self.scene, self.data, self.cfg
         step = self._step
-        looks, perceive_s, centred, pushes, estimate = 0, 0.0, False, [], None
+        looks, perceive_s, centred, pushes, estimate, second = 0, 0.0, False, [], None, None
         q = q_look
         while True:
             self.executor.run([Segment(q, self.motion.move_time, FINGER_OPEN, "look")], step)
@@ -368,16 +316,23 @@ class PickRunner:
             looks += 1
             view = look(s, d, self.renderer, rng.spawn(1)[0], self.realism)
             t_perceive = time.perf_counter()
-            labels = self.perception(view)
+            labels, conf = perceive(self.perception, view)
             perceive_s += time.perf_counter() - t_perceive
-            cands = self._candidates(view, labels, rng, memory)
+            cands = self._candidates(view, labels, rng, memory, conf)
             best = cands[0] if cands else None
+            if (conf is not None and c.second_look and second is None and best is not None
+                    and (best.cues is None or best.cues.doubtful)):
+                second, again = self._second_look(best, rng, memory)
+                if again is not None:
+                    looks += 1
+                    perceive_s += again["perception_s"]
+                    if second["kept"] == "second":
+                        view, labels, cands, best = again["view"], again["labels"], again["cands"], again["best"]
             if best is not None:  # the grasp point where there is one (also with its lug cut by the border)
-                pts = ray_to_height(G.mask_points(best.target.mask), view.K, view.world_T_camera, 0.005)
-                estimate = best.point[:2] if best.point is not None else pts[:, :2].mean(axis=0)
+                estimate = best.point[:2] if best.point is not None else best.centre
             if best is None or looks >= 2 + c.max_pushes:
                 break
-            if not centred and _touches_border(best.target.mask, c.border_px):
+            if not centred and touches_border(best.target.mask, c.border_px):
                 centred, q = True, self.planner.look(np.array([*estimate, 0.0]), c.centre_distance, np.pi / 2, 0.0)
                 if q is None:
                     break
@@ -388,7 +343,49 @@ class PickRunner:
             pushes.append(self._push(best))
             q = q_look
         return {"view": view, "labels": labels, "cands": cands, "best": best, "looks": looks,
-                "perception_s": perceive_s, "pushes": pushes, "estimate": estimate}
+                "perception_s": perceive_s, "pushes": pushes, "estimate": estimate, "second_look": second}
+
+    def _second_pose(self, best: Candidate) -> np.ndarray | None:
+        """The second look's joint angles: the camera ``second_distance`` from the bag's centroid at
+        ``second_elevation_deg``, from across its axis (either side), else along it; None where none is reachable."""
+        c = self.cfg
+        g = best.seen
+        n = g.closing if g is not None else np.array([1.0, 0.0])
+        phi = float(np.arctan2(n[1], n[0]))
+        for azimuth in (phi, phi + np.pi, phi + np.pi / 2, phi - np.pi / 2):
+            q = self.planner.look(np.array([*best.centre, 0.0]), c.second_distance,
+                                  np.deg2rad(c.second_elevation_deg), azimuth)
+            if q is not None:
+                return q
+        return None
+
+    def _second_look(self, best: Candidate, rng: np.random.Generator, memory: F.FailureMemory
+                     ) -> tuple[dict, dict | None]:
+        """Where the chosen bag's cues disagree: the flange camera over it from another view, its candidates, and
+        which look's candidate is kept (:func:`second_choice`): (the record, the second look's view, labels,
+        candidates, best and perception time, or None where no view was reachable)."""
+        q = self._second_pose(best)
+        record = {"first": best.cues.to_json() if best.cues is not None else {"result": best.result.reason},
+                  "second": None, "kept": "first"}
+        if q is None:
+            record["why"] = "out of reach"
+            return record, None
+        self.executor.run([Segment(q, self.motion.move_time, FINGER_OPEN, "second look")], self._step)
+        self.executor.settle(0.1, self._step)
+        view = look(self.scene, self.data, self.renderer, rng.spawn(1)[0], self.realism)
+        t0 = time.perf_counter()
+        labels, conf = perceive(self.perception, view)
+        dt = time.perf_counter() - t0
+        cands = self._candidates(view, labels, rng, memory, conf)
+        chosen = second_choice(best, cands, self.cfg.match_distance)
+        match = chosen if chosen is not None else same_bag(best, cands, self.cfg.match_distance)
+        if match is not None and match.cues is not None:
+            record["second"] = match.cues.to_json()
+        if chosen is not None:
+            record["kept"] = "second"
+            if best.seen is not None and chosen.seen is not None:
+                record["lug_moved_mm"] = float(1000 * np.linalg.norm(chosen.seen.far_end - best.seen.far_end))
+        return record, {"view": view, "labels": labels, "cands": cands, "best": chosen or best, "perception_s": dt}
 
     def _push(self, best: Candidate) -> dict:
         """Slide the bag whose pinches are all blocked away from what blocks them (:func:`.fit.push_plan`)."""
@@ -407,6 +404,8 @@ class PickRunner:
         s, d, c = self.scene, self.data, self.cfg
         step = self._step
         result = best.result if best is not None else G.NoGrasp(G.NO_BAG)
+        if best is not None and best.cues is not None:
+            record["cues"] = best.cues.to_json()
         if isinstance(result, G.NoGrasp):
             record["outcome"] = result.reason
             return None
@@ -418,6 +417,7 @@ class PickRunner:
         target_bag, err = self._nearest_bag(best.point)
         lug_before = s.lug_position(d, target_bag)
         record.update(grasp_point=[float(v) for v in best.point], grasp_error_mm=err, target=target_bag.index,
+                      seal_error_mm=self._nearest_seal(best.point),
                       target_model=target_bag.name, pinch_point=[float(v) for v in point],
                       height_error_mm=float(1000 * (best.point[2] - self.motion.fingertip_clearance
                                                     - (lug_before[2] - LUG_HALF_THICKNESS))),
@@ -454,6 +454,13 @@ class PickRunner:
         dist = [float(np.linalg.norm(point[:2] - s.lug_position(d, b)[:2])) for b in live]
         i = int(np.argmin(dist))
         return live[i], 1000 * dist[i]
+
+    def _nearest_seal(self, point: np.ndarray) -> float:
+        """Distance (table plane, mm) from ``point`` to the nearest live bag's seal (its seal geoms' centre): a
+        grasp point nearer a seal than any lug went to the wrong end."""
+        s, d = self.scene, self.data
+        seals = [d.geom_xpos[b.seal_geoms].mean(axis=0) for b in s.bags if not s.is_parked(d, b.index)]
+        return float(1000 * min(np.linalg.norm(point[:2] - q[:2]) for q in seals))
 
     def _held(self):
         """(the bag held at its lug or None, whether some bag was lifted pinched by both pads, the record)."""
@@ -492,20 +499,3 @@ class PoseRunner(PickRunner):
         record = dict(picks[0])
         record["pose"] = pose.to_json()
         return record, frames
-
-
-def _touches_border(mask: np.ndarray, b: int) -> bool:
-    return bool(mask[:b].any() or mask[-b:].any() or mask[:, :b].any() or mask[:, -b:].any())
-
-
-def _lug_at_border(bag: np.ndarray, result: G.GraspPoint, view, c: TrialConfig) -> bool:
-    """Whether the bag's mask touches the image border within 3 insets of its far (lug) end."""
-    b = c.border_px
-    edge = np.zeros_like(bag)
-    edge[:b], edge[-b:], edge[:, :b], edge[:, -b:] = True, True, True, True
-    rows, cols = np.nonzero(bag & edge)
-    if len(rows) == 0:
-        return False
-    world = ray_to_height(np.stack([cols, rows], axis=1), view.K, view.world_T_camera, 0.003)[:, :2]
-    t = (world - result.far_end) @ result.axis
-    return bool(np.any(t > -3 * c.inset))

@@ -1,0 +1,170 @@
+"""A perceived target as a candidate for the pick: its grasp point on the table and its 3-D pinch point from the
+depth, how blocked its fingers' footprint looks, its cues (:mod:`.confidence`), its rank among the others, and
+which of two looks' candidates of one bag is kept.
+
+Owns the per-candidate computations and the ranking rule; pure numpy/OpenCV on a view, its label map and its
+depth. Must not move the arm, step the physics or render (:mod:`.trial` does, and calls these).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+from . import confidence as C
+from . import fit as F
+from . import grasp_point as G
+from .perceive import View, back_project, project, ray_to_height, support_plane
+
+if TYPE_CHECKING:  # the trial's config is only a type here (trial imports this module)
+    from .trial import TrialConfig
+
+
+@dataclass
+class Candidate:
+    """A perceived target with its grasp point (or why none), how free and whole it looks, and the pinch
+    chosen for it (:func:`.fit.choose`: the first candidate pinch that fits, None where none does)."""
+
+    target: object
+    result: G.GraspPoint | G.NoGrasp
+    point: np.ndarray | None = None
+    blocked: float = 1.0
+    whole: bool = False
+    pinch: F.Pinch | None = None
+    verdict: F.Verdict | None = None
+    checked: int = 0
+    fallback: F.Pinch | None = None
+    support_z: float = 0.0
+    cues: C.Cues | None = None
+    seen: G.GraspPoint | None = None
+    """The grasp point as computed, also where the cues then rejected the bag."""
+    centre: np.ndarray | None = None
+    """The mask's centroid on the table (its pixels' rays at 5 mm), m."""
+
+    @property
+    def fits(self) -> bool:
+        return self.pinch is not None
+
+    @property
+    def trust(self) -> float:
+        return 0.0 if self.cues is None else self.cues.trust
+
+    def key(self) -> tuple:
+        """The ranking: a grasp point first, then a trusted bag (:mod:`.confidence`), then a pinch that fits, a
+        whole bag, a free footprint, the smaller change of pinch, the less blocked, the more trusted, the longer."""
+        ok = isinstance(self.result, G.GraspPoint)
+        length = self.result.length if ok else 0.0
+        change = self.pinch.change if self.pinch is not None else 99.0
+        trusted = self.cues is not None and self.cues.trusted
+        return (not ok, not trusted, not self.fits, not self.whole, self.blocked > 0.05, round(change, 2),
+                round(self.blocked, 3), -round(self.trust, 2), -length)
+
+    def choice(self) -> dict:
+        """What the report records of the pinch chosen for this target (or why none fits)."""
+        v = self.verdict
+        out = {"fits": self.fits, "checked": self.checked, "why_not": None if v is None else v.reason,
+               "too_high_points": None if v is None else list(v.high)}
+        p = self.pinch or self.fallback
+        if p is not None:
+            out.update(turn_deg=float(np.rad2deg(p.turn)), inset_mm=float(1000 * p.inset),
+                       shift_mm=float(1000 * p.shift))
+        return out
+
+
+def locate(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, ...], cfg: TrialConfig,
+           clearance: float, rng: np.random.Generator) -> tuple[G.GraspPoint | G.NoGrasp, np.ndarray | None]:
+    """A target's grasp point (2-D, metres) and its 3-D pinch point (fingertip height), see :mod:`.perceive`."""
+    K, T = view.K, view.world_T_camera
+    plane = support_plane(target.mask, labels, depth, K, T, stuff_ids, rng)
+    bag_px, seal_px = G.mask_points(target.mask), G.mask_points(target.part)
+    support = float(plane[2])
+    result: G.GraspPoint | G.NoGrasp = G.NoGrasp(G.NO_BAG)
+    for _ in range(2):  # the points at the plane's height, then at the lug's as the depth shows it
+        height = support + cfg.lug_thickness / 2
+        bag_w = ray_to_height(bag_px, K, T, height)
+        seal_w = ray_to_height(seal_px, K, T, height) if len(seal_px) else np.zeros((0, 3))
+        result = G.grasp_from_points(bag_w[:, :2], seal_w[:, :2], cfg.inset, lug_length=cfg.lug_length)
+        if not isinstance(result, G.GraspPoint):
+            return result, None
+        g = result.point
+        plane_z = float(plane[0] * g[0] + plane[1] * g[1] + plane[2])
+        # the lug's strip: from the far end 2 insets in along the axis, within lug_radius across it (on a
+        # face-down bag the rim just inside the lug lies 15 mm up: it must not count)
+        d = bag_w[:, :2] - g
+        near = (np.abs(d @ result.closing) < cfg.lug_radius) & (np.abs(d @ result.axis) < cfg.inset)
+        px = bag_px[near]
+        px = px[depth[px[:, 1].astype(int), px[:, 0].astype(int)] > 0]
+        lug_support = plane_z
+        if len(px) >= 8:
+            top = float(np.quantile(back_project(px, depth, K, T)[:, 2], cfg.lug_top_quantile))
+            lug_support = max(plane_z, top - cfg.lug_thickness)
+        if abs(lug_support - support) < 0.001:
+            support = lug_support
+            break
+        support = lug_support
+    return result, np.array([*result.point, support + clearance])
+
+
+def footprint_blocked(target, labels, result: G.GraspPoint, point: np.ndarray, view: View, cfg: TrialConfig
+                      ) -> float:
+    """Share of the fingers' footprint (a rectangle about the grasp point, across x along the bag's axis)
+    whose pixels show another object (any thing instance other than the target)."""
+    a, n = np.r_[result.axis, 0.0], np.r_[result.closing, 0.0]
+    across, along = cfg.footprint
+    corners = [point + sx * across * n + sy * along * a for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    px = project(np.array(corners), view.K, view.world_T_camera)
+    poly = np.zeros(labels.semantic.shape, np.uint8)
+    cv2.fillConvexPoly(poly, np.round(px).astype(np.int32), 1)
+    inside = poly > 0
+    total = int(inside.sum())
+    if total == 0:
+        return 1.0
+    other = (labels.instance > 0) & ~target.mask
+    return float((other & inside).sum() / total)
+
+
+def same_bag(first: Candidate, others: list[Candidate], match_distance: float) -> Candidate | None:
+    """Of ``others`` (another look's candidates), the one whose mask's centroid lies nearest the first's, within
+    ``match_distance``; None where none does."""
+    near = [(float(np.linalg.norm(o.centre - first.centre)), k) for k, o in enumerate(others) if o.centre is not None]
+    near = [(dist, k) for dist, k in near if dist <= match_distance]
+    return others[min(near)[1]] if near else None
+
+
+def second_choice(first: Candidate, others: list[Candidate], match_distance: float) -> Candidate | None:
+    """The second look's candidate that replaces ``first``, or None (keep the first): the other view of the same
+    bag (:func:`_same_bag`) where it has a grasp point and is trusted while the first is not, or is as trusted and
+    more trusted by its cues' trust, or the first has no grasp point; and where the first has no grasp point
+    (a rejected bag) and its bag is not matched, the second look's best where that has one."""
+    def usable(c: Candidate | None) -> bool:
+        return c is not None and isinstance(c.result, G.GraspPoint) and c.cues is not None
+
+    same = same_bag(first, others, match_distance)
+    first_ok = isinstance(first.result, G.GraspPoint) and first.cues is not None
+    if usable(same):
+        if not first_ok or (same.cues.trusted, same.trust) > (first.cues.trusted, first.trust):
+            return same
+        return None
+    if not first_ok and others and usable(others[0]):
+        return others[0]
+    return None
+
+
+def touches_border(mask: np.ndarray, b: int) -> bool:
+    return bool(mask[:b].any() or mask[-b:].any() or mask[:, :b].any() or mask[:, -b:].any())
+
+
+def lug_at_border(bag: np.ndarray, result: G.GraspPoint, view, c: TrialConfig) -> bool:
+    """Whether the bag's mask touches the image border within 3 insets of its far (lug) end."""
+    b = c.border_px
+    edge = np.zeros_like(bag)
+    edge[:b], edge[-b:], edge[:, :b], edge[:, -b:] = True, True, True, True
+    rows, cols = np.nonzero(bag & edge)
+    if len(rows) == 0:
+        return False
+    world = ray_to_height(np.stack([cols, rows], axis=1), view.K, view.world_T_camera, 0.003)[:, :2]
+    t = (world - result.far_end) @ result.axis
+    return bool(np.any(t > -3 * c.inset))
