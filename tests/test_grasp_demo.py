@@ -112,6 +112,7 @@ def test_a_lift_by_the_seal_end_is_not_a_success():
 
     from monitorgen.grasp.perceive import OraclePerception, project
     from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.report import WRONG_END, failure_class
     from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
     from monitorgen.grasp.trial import NOT_BY_LUG, PoseRunner
     from monitorgen.labels import OTHER, SEAL, TRANSFUSION_BAG, LabelMap
@@ -136,5 +137,6 @@ def test_a_lift_by_the_seal_end_is_not_a_success():
     assert not record["success"] and record["trials"] == 3
     first = record["trial_log"][0]
     assert first["outcome"] == NOT_BY_LUG and first["contacts"] == [True, True] and not first["held_by_lug"]
+    assert first["seal_error_mm"] < first["grasp_error_mm"] and failure_class(first) == WRONG_END  # by cause
     # later trials look at the dropped bag from new views: a pinch, where there is one, is never at the lug
     assert all(not t.get("held_by_lug", False) for t in record["trial_log"])

@@ -1,5 +1,5 @@
-"""The report: the table (one row per pick), the pictures (the camera view with the perceived bags, seals and
-grasp point; the cell after the last pick) and the animated GIF of one whole scene.
+"""The report: the table (one row per pick), each trial's failure by cause, the pictures (the camera view with
+the perceived bags, seals and grasp point; the cell after the last pick) and the animated GIF of one whole scene.
 
 Owns how results look; pure numpy/OpenCV plus Pillow for the GIF (Pillow comes with torchvision and writes
 an optimised palette GIF in one call, which OpenCV cannot). Must not run the physics or the perception.
@@ -14,6 +14,10 @@ import numpy as np
 
 from ..io import atomic_write_bytes
 from ..sheet import contact_sheet
+from . import confidence as C
+from . import grasp_point as G
+from . import pinch as P
+from . import trial as T
 
 BAG_COLOUR = np.array([30, 200, 60], np.float32)
 SEAL_COLOUR = np.array([230, 30, 30], np.float32)
@@ -83,6 +87,39 @@ def write_gif(path: Path, frames: list[np.ndarray], fps: float, colors: int = 96
     atomic_write_bytes(path, buffer.getvalue())
 
 
+HELD, NO_BAG, NO_SEAL, WRONG_END, OUT_OF_VIEW = "held", "no bag", "no seal", "seal at the wrong end", "lug out of view"
+ON_OTHER, COLLISION, MISSED = "pad on another object", "collision in the descent", "missed the lug"
+SLIPPED, NOT_BY_LUG, IK, OTHER = "slipped in the lift", "held, not by the lug", "IK", "other"
+FAILURE_CLASSES = (HELD, NO_BAG, NO_SEAL, WRONG_END, OUT_OF_VIEW, ON_OTHER, COLLISION, MISSED, SLIPPED, NOT_BY_LUG,
+                   IK, OTHER)
+_BY_OUTCOME = {"held": HELD, G.NO_BAG: NO_BAG, C.LONGER: NO_BAG, C.WIDER: NO_BAG, G.NO_SEAL: NO_SEAL,
+               C.FAINT: NO_SEAL, G.SEAL_NOT_AT_END: WRONG_END, T.LUG_AT_BORDER: OUT_OF_VIEW,
+               P.NOTHING_CAUGHT: MISSED, T.DROPPED: SLIPPED, T.NOT_BY_LUG: NOT_BY_LUG, T.UNREACHABLE: IK}
+
+
+def failure_class(trial: dict) -> str:
+    """A trial's outcome by cause (one of :data:`FAILURE_CLASSES`).
+
+    Held at its lug: held. A pinch whose grasp point lay nearer a bag's seal than any bag's lug
+    (``seal_error_mm < grasp_error_mm``): the seal at the wrong end, whatever happened next; so is "seal not at an
+    end". A pad that came down above the lug: on another object where a pad touched an object other than the
+    target, else a collision in the descent. Otherwise by the outcome: no bag (none seen, or every mask longer or
+    wider than any bag design), no seal (none seen, or too faint), lug out of view (at the image border), missed
+    the lug (closed on nothing), slipped in the lift (not held after it), held but not by the lug, IK (the grasp
+    point out of reach); anything else: other.
+    """
+    outcome = trial.get("outcome")
+    if outcome == "held":
+        return HELD
+    if trial.get("seal_error_mm") is not None and trial["seal_error_mm"] < trial.get("grasp_error_mm", np.inf):
+        return WRONG_END
+    if outcome == P.LANDED_HIGH:
+        touched = (trial.get("descent") or {}).get("pads_touch") or []
+        others = [t for t in touched if t and t.startswith("object ") and t != f"object {trial.get('target')}"]
+        return ON_OTHER if others else COLLISION
+    return _BY_OUTCOME.get(outcome, OTHER)
+
+
 def _fmt(v, spec: str, none: str = "-") -> str:
     return none if v is None else format(v, spec)
 
@@ -131,6 +168,10 @@ def choices(picks: list[dict]) -> dict:
         kinds[kind] = kinds.get(kind, 0) + 1
     return {"outcomes": _count(t["outcome"] for t in trials),
             "first_trial_outcomes": _count(t["outcome"] for t in first),
+            "failure_classes": {k: sum(failure_class(t) == k for t in trials) for k in FAILURE_CLASSES},
+            "first_trial_failure_classes": {k: sum(failure_class(t) == k for t in first) for k in FAILURE_CLASSES},
+            "second_looks": sum("second_look" in t for t in trials),
+            "second_looks_kept": sum(t.get("second_look", {}).get("kept") == "second" for t in trials),
             "pinch_choice": dict(sorted(kinds.items())),
             "pushes": sum(len(t.get("pushes", [])) for t in trials),
             "contact_stops": sum(bool(t.get("descent", {}).get("contact")) for t in trials)}
@@ -143,8 +184,19 @@ def _count(values) -> dict[str, int]:
     return dict(sorted(out.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
+def cause_table(sums: dict[str, dict]) -> list[str]:
+    """Trials by cause (:func:`failure_class`) per run, every class (all trials; in brackets the first trials)."""
+    lines = [f"{'by cause':<28} " + " ".join(f"{n:>16}" for n in sums)]
+    for k in FAILURE_CLASSES:
+        lines.append(f"{k:<28} " + " ".join(
+            f"{s['failure_classes'].get(k, 0):>9} ({s['first_trial_failure_classes'].get(k, 0):>3} 1st)"
+            for s in sums.values()))
+    return lines
+
+
 def outcome_table(runs: dict[str, list[dict]]) -> str:
-    """Trials by outcome per run (all trials; in brackets the picks' first trials), then the pinch choices."""
+    """Trials by outcome per run (all trials; in brackets the picks' first trials), by cause, then the pinch
+    choices and the second looks."""
     sums = {name: summary(scenes) for name, scenes in runs.items()}
     reasons = sorted({r for s in sums.values() for r in s["outcomes"]},
                      key=lambda r: -sum(s["outcomes"].get(r, 0) for s in sums.values()))
@@ -153,10 +205,11 @@ def outcome_table(runs: dict[str, list[dict]]) -> str:
     for r in reasons:
         lines.append(f"{r:<28} " + " ".join(
             f"{sums[n]['outcomes'].get(r, 0):>9} ({sums[n]['first_trial_outcomes'].get(r, 0):>3} 1st)" for n in names))
+    lines += [""] + cause_table(sums)
     for n in names:
         s = sums[n]
         lines.append(f"{n}: pinches {s['pinch_choice']}, {s['pushes']} pushes, {s['contact_stops']} descents "
-                     "stopped on contact")
+                     f"stopped on contact, {s['second_looks']} second looks ({s['second_looks_kept']} kept)")
     return "\n".join(lines)
 
 
