@@ -351,8 +351,9 @@ def testsets(out, images, size, seed, sets, clean, objects_file, objects_set):
               help="The network, the simulator's ground truth (oracle), or both runs.")
 @click.option("--scene", "scene_kind", type=click.Choice(["clutter", "single"]), default="clutter", show_default=True,
               help="3-6 objects with bags of both designs overlapping, or one bag alone (the quick check).")
-@click.option("--depth", type=click.Choice(["both", "sensor", "clean"]), default="both", show_default=True,
-              help="The grasp's depth: the simulated RGB-D sensor's, the renderer's clean one, or both runs.")
+@click.option("--depth", type=click.Choice(["both", "sensor", "clean"]), default="sensor", show_default=True,
+              help="The grasp's depth: the simulated RGB-D sensor's, the renderer's clean one, or both "
+                   "(the network's runs; the oracle runs with the first).")
 @click.option("--poses", type=int, default=15, show_default=True, help="Scenes (clutter) or bag poses (single).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the scenes, views and camera noise.")
 @click.option("--trials", type=int, default=3, show_default=True, help="Trials per pose.")

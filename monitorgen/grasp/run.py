@@ -91,14 +91,14 @@ DEPTH_CHOICES = ("both", "sensor", "clean")
 
 @dataclass(frozen=True)
 class GraspConfig:
-    """Everything ``monitorgen grasp`` needs (defaults: the demo's 15 clutter scenes of seed 0, the network with
-    sensor and clean depth, the oracle with sensor depth)."""
+    """Everything ``monitorgen grasp`` needs (defaults: the demo's 15 clutter scenes of seed 0, the network and the
+    oracle, both with the sensor's depth; ``depth="both"`` adds the network with the clean depth)."""
 
     out: Path
     checkpoint: Path = DEFAULT_CHECKPOINT
     perception: str = "both"
     """``network`` (EfficientPPS), ``oracle`` (the simulator's ground truth) or ``both``."""
-    depth: str = "both"
+    depth: str = "sensor"
     """The grasp's depth: ``sensor`` (simulated RGB-D camera), ``clean`` (the renderer's) or ``both`` (the
     network with each; the oracle with the sensor's)."""
     scene_kind: str = "clutter"
