@@ -133,6 +133,18 @@ def fold_batch_norm(module: nn.Module) -> int:
     return folded
 
 
+INPUT_SAVING_ACTIVATIONS = (nn.Hardtanh, nn.SiLU)
+"""Activations whose backward reads their input (ReLU6 is a Hardtanh; B0's SiLU): run in place under autograd,
+each first saves a copy of its input, so out of place is cheaper (ReLU and leaky ReLU read their output)."""
+
+
+def set_inplace_activations(module: nn.Module, inplace: bool) -> None:
+    """Run the :data:`INPUT_SAVING_ACTIVATIONS` of ``module`` in place or not (the same values either way)."""
+    for m in module.modules():
+        if isinstance(m, INPUT_SAVING_ACTIVATIONS):
+            m.inplace = inplace
+
+
 class Backbone(nn.Module):
     """EfficientNet encoder returning ``[C4, C8, C16, C32]`` (strides 4, 8, 16, 32; 24/40/112/1280 channels).
 
@@ -146,6 +158,10 @@ class Backbone(nn.Module):
     detection models do with FrozenBatchNorm2d): the modules stay ``nn.BatchNorm2d`` but are held in eval
     mode with ``requires_grad=False``. Keeping the native module (rather than a Python affine replacement)
     keeps oneDNN's fused eval kernel, which is what makes channels_last pay off on CPU.
+
+    In training, the trained stages' ReLU6 (SiLU for B0) run out of place (:func:`set_inplace_activations`):
+    in place, autograd copies each activation's input first, a full copy of every expanded feature map.
+    Frozen stages and eval mode, which build no graph, keep them in place.
     """
 
     out_channels = STAGE_CHANNELS
@@ -196,13 +212,15 @@ class Backbone(nn.Module):
             for bn in batch_norms(self):
                 for p in bn.parameters():
                     p.requires_grad_(False)
-            self.train(self.training)
+        self.train(self.training)
 
     def train(self, mode: bool = True) -> "Backbone":
         super().train(mode)
         if self.frozen_bn:
             for bn in batch_norms(self):
                 bn.eval()
+        for i, stage in enumerate(self.stages):
+            set_inplace_activations(stage, not mode or i < self.freeze_at)
         return self
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:

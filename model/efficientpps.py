@@ -68,7 +68,7 @@ from .fpn import TwoWayFPN
 from .fusion import fuse
 from .heads.instance import InstanceHead, mask_logits_from_probabilities, to_dataset_ids, to_detector_labels
 from .heads.part import PartHead, SharedPartClassifier
-from .heads.semantic import SemanticHead, classify
+from .heads.semantic import SemanticHead, classify_trunk
 from .losses import IGNORE_INDEX, PartLoss, dense_targets, part_loss, top_k_cross_entropy
 
 
@@ -162,11 +162,12 @@ class EfficientPPS(nn.Module):
         d = self.config.size_divisible
         ph = int(math.ceil(max(x.shape[1] for x in resized) / d) * d)
         pw = int(math.ceil(max(x.shape[2] for x in resized) / d) * d)
-        batch = resized[0].new_zeros((len(resized), 3, ph, pw))
+        # allocated in the network's layout, so the images are copied into it once (no layout copy after)
+        layout = torch.channels_last if self.config.channels_last else torch.contiguous_format
+        batch = torch.empty((len(resized), 3, ph, pw), dtype=resized[0].dtype, device=resized[0].device,
+                            memory_format=layout).zero_()
         for b, x in zip(batch, resized):
             b[:, : x.shape[1], : x.shape[2]].copy_(x)
-        if self.config.channels_last:
-            batch = batch.contiguous(memory_format=torch.channels_last)
         sizes = [(x.shape[1], x.shape[2]) for x in resized]
         if targets is not None:
             for t in new_targets:
@@ -216,9 +217,9 @@ class EfficientPPS(nn.Module):
         """One backbone/FPN pass and the three heads: (semantic logits, part logits, detections, instance losses)."""
         pyramid = self.fpn(self.backbone(batch.tensors))
         if self.config.part_head_shares_trunk:
-            features, size = self.semantic_head.features(pyramid)
-            semantic_logits = classify(self.semantic_head.classifier, features, size)
-            part_logits = self.part_head(features, size)
+            maps, size = self.semantic_head.trunk(pyramid)
+            semantic_logits = classify_trunk(self.semantic_head.classifier, maps, size)
+            part_logits = self.part_head(maps, size)
         else:
             semantic_logits = self.semantic_head(pyramid)
             part_logits = self.part_head(pyramid)

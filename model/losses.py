@@ -39,15 +39,21 @@ IGNORE_INDEX = 255
 
 def _top_k_mean(per_pixel: torch.Tensor, valid: torch.Tensor, top_fraction: float) -> torch.Tensor:
     """Mean over images of the mean of each image's largest ``top_fraction`` of valid per-pixel losses (B, N);
-    an image without valid pixels contributes zero, with a gradient path."""
+    an image without valid pixels contributes zero, with a gradient path.
+
+    The ignored pixels are set to -inf rather than cut out (``K <= |V|``, so the K largest are valid pixels):
+    the same values and gradients as a top-k over the valid pixels alone, without a boolean gather (a nonzero
+    and an index per image, and their scatter in the backward); the counts are read in one call.
+    """
+    counts = valid.sum(1).tolist()
+    masked = per_pixel.masked_fill(~valid, float("-inf"))
     losses = []
-    for loss_b, valid_b in zip(per_pixel, valid):
-        n = int(valid_b.sum())
+    for loss_b, masked_b, n in zip(per_pixel, masked, counts):
         if n == 0:
             losses.append(loss_b.sum() * 0.0)
             continue
         k = max(1, math.ceil(top_fraction * n))
-        losses.append(loss_b[valid_b].topk(k, sorted=False).values.mean())
+        losses.append(masked_b.topk(k, sorted=False).values.mean())
     return torch.stack(losses).mean()
 
 
@@ -71,14 +77,12 @@ def dense_targets(
     With ``void_ignored`` the void pixels (semantic 0) are ignored by both heads: void marks "unknown", so
     the part head is not taught "no part" there either.
     """
-    semantic = semantic.clone()
-    part = part.clone()
-    part[semantic == ignore_index] = ignore_index
+    dropped = semantic == ignore_index
     if void_ignored:
         void = semantic == 0
-        semantic[void] = ignore_index
-        part[void] = ignore_index
-    return semantic, part
+        dropped = dropped | void
+        semantic = semantic.masked_fill(void, ignore_index)
+    return semantic, part.masked_fill(dropped, ignore_index)
 
 
 @dataclass(frozen=True)

@@ -88,7 +88,7 @@ def test_a_checkpoint_from_before_the_field_loads_as_stride_4_with_the_same_outp
 
 def test_shared_part_classifier_reads_the_semantic_trunk_and_both_heads_learn():
     from model.heads.part import SharedPartClassifier
-    from model.heads.semantic import classify
+    from model.heads.semantic import classify_trunk
 
     torch.manual_seed(0)
     head = SemanticHead(C, num_classes=3, channels=8)
@@ -101,9 +101,9 @@ def test_shared_part_classifier_reads_the_semantic_trunk_and_both_heads_learn():
     opt = torch.optim.Adam([*head.parameters(), *part.parameters()], lr=1e-2)
     losses = []
     for _ in range(25):
-        features, size = head.features(pyramid)
+        maps, size = head.trunk(pyramid)
         assert size == (64, 64)
-        s, p = classify(head.classifier, features, size), part(features, size)
+        s, p = classify_trunk(head.classifier, maps, size), part(maps, size)
         assert s.shape == (2, 3, 64, 64) and p.shape == (2, 2, 64, 64)
         loss = top_k_cross_entropy(s, semantic_t) + top_k_cross_entropy(p, part_t)
         opt.zero_grad()

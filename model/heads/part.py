@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from .semantic import SemanticHead, classify
+from .semantic import SemanticHead, classify_trunk
 
 
 class PartHead(SemanticHead):
@@ -24,11 +24,12 @@ class PartHead(SemanticHead):
 
 
 class SharedPartClassifier(nn.Module):
-    """The part logits from the semantic head's aggregated features (``part_head_shares_trunk``, the CPU default).
+    """The part logits from the semantic head's trunk (``part_head_shares_trunk``, the CPU default).
 
-    ``forward(features, size) -> part logits (B, num_classes, *size)``: a 1 x 1 conv over
-    :meth:`model.heads.semantic.SemanticHead.features` and the same single upsample. The two tasks share the
-    head's trunk (LSFE, DPC, mismatch correction), which costs as much again as a separate head on a CPU.
+    ``forward(maps, size) -> part logits (B, num_classes, *size)``: a 1 x 1 conv over the maps of
+    :meth:`model.heads.semantic.SemanticHead.trunk` (their concat, as :func:`~model.heads.semantic.classify_trunk`
+    computes it) and the same single upsample. The two tasks share the head's trunk (LSFE, DPC, mismatch
+    correction), which costs as much again as a separate head on a CPU.
     """
 
     def __init__(self, feature_channels: int, num_classes: int) -> None:
@@ -36,5 +37,5 @@ class SharedPartClassifier(nn.Module):
         self.num_classes = num_classes
         self.classifier = nn.Conv2d(feature_channels, num_classes, 1)
 
-    def forward(self, features: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-        return classify(self.classifier, features, size)
+    def forward(self, maps: list[torch.Tensor], size: tuple[int, int]) -> torch.Tensor:
+        return classify_trunk(self.classifier, maps, size)

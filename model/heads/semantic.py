@@ -13,6 +13,10 @@ Aggregation (coarse to fine)::
     D32 = DPC(P32);  D16 = DPC(P16) + MC(D32);  L8 = LSFE(P8) + MC(D16);  L4 = LSFE(P4) + up2(L8)
     logits = up4( 1x1( concat[up8(D32), up4(D16), up2(L8), L4] ) )
 
+The concat is never built in :meth:`SemanticHead.forward`: the 1 x 1 classifier commutes with the bilinear
+upsampling, so it runs on each map first and the few-channel logits are upsampled and summed
+(:func:`classify_trunk`; :meth:`SemanticHead.features` builds the concat itself, the formula above).
+
 The MC modules sit where context features (DPC) meet detail features, i.e. between 32->16 and 16->8, as
 in EfficientPS's figure; 8->4 joins two LSFE outputs and is a plain bilinear upsample. The output has the
 pyramid's input resolution (4 x P4). Owns the head only; losses live in :mod:`model.losses`.
@@ -112,8 +116,10 @@ class SemanticHead(nn.Module):
         """Channels of :meth:`features` (the classifier's input)."""
         return self.classifier.in_channels
 
-    def features(self, pyramid: "OrderedDict[str, torch.Tensor]") -> tuple[torch.Tensor, tuple[int, int]]:
-        """The aggregated features the classifier reads (at 1/``output_stride``) and the output size (4 x P4)."""
+    def trunk(self, pyramid: "OrderedDict[str, torch.Tensor]") -> tuple[list[torch.Tensor], tuple[int, int]]:
+        """The maps the classifier reads, each before its upsampling to 1/``output_stride`` (the last one is
+        at that resolution), and the output size (4 x P4): ``[D32, D16, up2(L8), L4]`` (stride 8: ``[D32,
+        D16, L8]``). ``up2(L8)`` is computed once, for ``L4`` and for the classifier."""
         p4, p8, p16, p32 = (pyramid[k] for k in ("0", "1", "2", "3"))
         s4, s8, s16 = p4.shape[-2:], p8.shape[-2:], p16.shape[-2:]
         d32 = self.dpc32(p32)
@@ -121,15 +127,50 @@ class SemanticHead(nn.Module):
         l8 = self.lsfe8(p8) + self.mc16(d16, s8)
         size = (4 * s4[0], 4 * s4[1])
         if self.output_stride == 8:
-            return torch.cat([_up(d32, s8), _up(d16, s8), l8], dim=1), size
-        l4 = self.lsfe4(p4) + _up(l8, s4)
-        return torch.cat([_up(d32, s4), _up(d16, s4), _up(l8, s4), l4], dim=1), size
+            return [d32, d16, l8], size
+        up_l8 = _up(l8, s4)
+        return [d32, d16, up_l8, self.lsfe4(p4) + up_l8], size
+
+    def features(self, pyramid: "OrderedDict[str, torch.Tensor]") -> tuple[torch.Tensor, tuple[int, int]]:
+        """The aggregated features (the concat of the module docstring, at 1/``output_stride``) and the output
+        size; :func:`classify` of them equals :func:`classify_trunk` of :meth:`trunk`."""
+        maps, size = self.trunk(pyramid)
+        return concat_trunk(maps), size
 
     def forward(self, pyramid: "OrderedDict[str, torch.Tensor]") -> torch.Tensor:
-        return classify(self.classifier, *self.features(pyramid))
+        return classify_trunk(self.classifier, *self.trunk(pyramid))
+
+
+def concat_trunk(maps: list[torch.Tensor]) -> torch.Tensor:
+    """The maps of :meth:`SemanticHead.trunk` upsampled to the last one's resolution and concatenated."""
+    at = maps[-1].shape[-2:]
+    return torch.cat([m if m.shape[-2:] == at else _up(m, at) for m in maps], dim=1)
 
 
 def classify(classifier: nn.Module, features: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     """1 x 1 classifier, then one bilinear upsample of the logits to ``size``."""
     # NCHW for the few-channel logits: the fusion reads them class by class (channels_last would stride).
     return _up(classifier(features).contiguous(), size)
+
+
+def classify_trunk(classifier: nn.Conv2d, maps: list[torch.Tensor], size: tuple[int, int]) -> torch.Tensor:
+    """:func:`classify` of the concat of ``maps`` upsampled to the last one's resolution, without the concat.
+
+    A 1 x 1 conv is a per-pixel linear map and bilinear upsampling a per-channel one with weights that sum to
+    1, so they commute: ``W concat[up(m_i)] + b = sum_i up(W_i m_i) + b``, with ``W_i`` the classifier's input
+    columns of ``m_i``. Each coarse map is upsampled with the classes' few channels instead of the head's 64,
+    and the 4 x 64-channel concat at 1/4 (and its backward's strided copies) is never made.
+    """
+    at = maps[-1].shape[-2:]
+    logits, start = None, 0
+    for m in maps:
+        w = classifier.weight[:, start:start + m.shape[1]]
+        start += m.shape[1]
+        part = F.conv2d(m, w)
+        part = part if part.shape[-2:] == at else _up(part, at)
+        logits = part if logits is None else logits + part
+    if start != classifier.in_channels:
+        raise ValueError(f"the classifier reads {classifier.in_channels} channels, the maps have {start}")
+    if classifier.bias is not None:
+        logits = logits + classifier.bias.view(1, -1, 1, 1)
+    return _up(logits.contiguous(), size)

@@ -1,0 +1,87 @@
+"""The training step's former paths, which its exact speed-ups replaced: the A/B variants of
+:mod:`benchmarks.bench_train_profile` run them (``bench.legacy=NAME[+NAME]``), and tests/test_train_exact.py
+checks each new path against them (the same values and gradients to float tolerance).
+
+* ``losses``: the top-k mean over a boolean gather of each image's valid pixels (a nonzero, an index and
+  their scatter in the backward, and one count read per image), and the dense targets by clone and masked
+  assignment (:mod:`model.losses` sets the ignored pixels to -inf and uses ``masked_fill``);
+* ``heads``: the semantic and part classifiers on the concat of the trunk's maps upsampled to 1/4
+  (:func:`model.heads.semantic.classify_trunk` classifies each map first and upsamples the few logits);
+* ``activations``: the backbone's ReLU6 in place in training (autograd then copies each one's input first).
+
+Nothing here is used by training itself.
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import ExitStack, contextmanager
+from typing import Iterator
+from unittest import mock
+
+import torch
+
+import model.efficientpps
+import model.heads.part
+import model.heads.semantic
+import model.losses
+from model.backbone import set_inplace_activations
+from model.heads.semantic import classify, concat_trunk
+from model.losses import IGNORE_INDEX
+
+LEGACY_PATHS = ("losses", "heads", "activations")
+
+
+def indexed_top_k_mean(per_pixel: torch.Tensor, valid: torch.Tensor, top_fraction: float) -> torch.Tensor:
+    """The former :func:`model.losses._top_k_mean`: a top-k over each image's gathered valid pixels."""
+    losses = []
+    for loss_b, valid_b in zip(per_pixel, valid):
+        n = int(valid_b.sum())
+        if n == 0:
+            losses.append(loss_b.sum() * 0.0)
+            continue
+        k = max(1, math.ceil(top_fraction * n))
+        losses.append(loss_b[valid_b].topk(k, sorted=False).values.mean())
+    return torch.stack(losses).mean()
+
+
+def cloned_dense_targets(semantic: torch.Tensor, part: torch.Tensor, void_ignored: bool = True,
+                         ignore_index: int = IGNORE_INDEX) -> tuple[torch.Tensor, torch.Tensor]:
+    """The former :func:`model.losses.dense_targets`: clones, then masked assignment."""
+    semantic = semantic.clone()
+    part = part.clone()
+    part[semantic == ignore_index] = ignore_index
+    if void_ignored:
+        void = semantic == 0
+        semantic[void] = ignore_index
+        part[void] = ignore_index
+    return semantic, part
+
+
+def concat_classify_trunk(classifier: torch.nn.Module, maps: list[torch.Tensor], size: tuple[int, int]) -> torch.Tensor:
+    """The former classification: the maps upsampled to the last one's resolution, concatenated, classified."""
+    return classify(classifier, concat_trunk(maps), size)
+
+
+def check_paths(names: list[str]) -> list[str]:
+    bad = [n for n in names if n not in LEGACY_PATHS]
+    if bad:
+        raise ValueError(f"unknown legacy path {', '.join(bad)}; choose from {', '.join(LEGACY_PATHS)}")
+    return names
+
+
+@contextmanager
+def legacy(net: torch.nn.Module, names: list[str]) -> Iterator[None]:
+    """Run ``net``'s training step on the former paths ``names`` (of :data:`LEGACY_PATHS`) inside the block."""
+    check_paths(names)
+    with ExitStack() as stack:
+        if "losses" in names:
+            stack.enter_context(mock.patch.object(model.losses, "_top_k_mean", indexed_top_k_mean))
+            stack.enter_context(mock.patch.object(model.efficientpps, "dense_targets", cloned_dense_targets))
+        if "heads" in names:
+            for module in (model.heads.semantic, model.heads.part, model.efficientpps):
+                stack.enter_context(mock.patch.object(module, "classify_trunk", concat_classify_trunk))
+        if "activations" in names:
+            set_inplace_activations(net.backbone, True)
+            stack.callback(net.backbone.train, net.backbone.training)
+        yield
