@@ -54,14 +54,31 @@ class MeshShape:
         return f"MeshShape({self.source!r}, {len(self.vertices)} vertices, {len(self.faces)} faces)"
 
 
+FLUID_INDEX, PVC_INDEX, PET_INDEX, GLASS_INDEX = 1.33, 1.49, 1.57, 1.52
+"""Refractive indices (sodium D line): an infusion's water, a bag's PVC film and plastics, a bottle's PET, glass."""
+
+
+def default_refractive_index(material: str) -> float:
+    """The refractive index of a material called ``material`` that states none: fluid for a name holding
+    ``fluid`` or ``blood``, glass for ``glass``, PET for ``bottle``, else PVC (films, tubes, plastics)."""
+    name = material.lower()
+    if "fluid" in name or "blood" in name:
+        return FLUID_INDEX
+    if "glass" in name:
+        return GLASS_INDEX
+    return PET_INDEX if "bottle" in name else PVC_INDEX
+
+
 @dataclass(frozen=True)
 class Look:
-    """A material: RGBA colour (alpha < 1 is transparent), specular strength and shininess in [0, 1]."""
+    """A material: RGBA colour (alpha < 1 is transparent), specular strength and shininess in [0, 1], and the
+    refractive index of its transparent medium (read only by the renderer's refraction option)."""
 
     rgba: tuple[float, float, float, float]
     specular: float = 0.5
     shininess: float = 0.5
     emission: float = 0.0
+    refractive_index: float = PVC_INDEX
 
     @property
     def transparent(self) -> bool:

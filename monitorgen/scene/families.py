@@ -28,7 +28,7 @@ from ..errors import MonitorgenError
 from ..taxonomy import NO_PART, Taxonomy
 from . import checks
 from .checks import SIZE_LENGTHS
-from .description import IDENTITY, GeomPart, Look, ObjectAsset, RestPose
+from .description import IDENTITY, GeomPart, Look, ObjectAsset, RestPose, default_refractive_index
 from .expressions import CONSTANTS, FUNCTIONS, Expression, compile_expression
 
 FAMILY_KEYS = {"name", "class", "copies", "rest", "params", "looks", "geoms", "description"}
@@ -113,7 +113,9 @@ class LookSpec:
             raise MonitorgenError(f"{w}: drawn {self.space} {[round(float(c), 4) for c in v[:4]]} or specular, "
                                   f"shininess, emission {rest} outside [0, 1]")
         rgba = tuple(float(c) for c in colour)
-        return Look(rgba, specular=rest[0], shininess=rest[1], emission=rest[2]), [round(c, 6) for c in rgba]
+        look = Look(rgba, specular=rest[0], shininess=rest[1], emission=rest[2],
+                    refractive_index=default_refractive_index(self.name))
+        return look, [round(c, 6) for c in rgba]
 
 
 @dataclass(frozen=True)

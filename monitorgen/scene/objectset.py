@@ -32,7 +32,8 @@ from ..errors import MonitorgenError
 from ..taxonomy import NAME, NO_PART, Taxonomy, parse_taxonomy
 from .checks import SIZE_LENGTHS, is_number as _is_number, name as _name, no_unknown as _no_unknown, \
     unit as _unit, vector as _vector
-from .description import IDENTITY, SCENES_DIR, GeomPart, Look, MeshShape, ObjectAsset, RestPose
+from .description import IDENTITY, SCENES_DIR, GeomPart, Look, MeshShape, ObjectAsset, RestPose, \
+    default_refractive_index
 from .families import Design, Family, parse_family
 
 FORMAT = "monitorgen-objects"
@@ -44,7 +45,7 @@ DEFAULT_SET = "default"
 TOP_KEYS = {"format", "version", "name", "description", "stuff", "classes", "materials", "models", "require_models",
             "extends", "base_train", "families"}
 CLASS_KEYS = {"parts", "description"}
-MATERIAL_KEYS = {"rgba", "specular", "shininess", "emission"}
+MATERIAL_KEYS = {"rgba", "specular", "shininess", "emission", "refractive_index"}
 MODEL_KEYS = {"name", "class", "split", "copies", "rest", "geoms", "meshes"}
 GEOM_KEYS = {"name", "kind", "size", "pos", "quat", "material", "part", "film"}
 MESH_KEYS = {"name", "file", "group", "scale", "pos", "quat", "material", "part", "film"}
@@ -319,8 +320,18 @@ def _materials(doc: Any, where: str) -> dict[str, Look]:
             raise MonitorgenError(f"{w}: rgba must be four numbers in [0, 1], got {rgba!r}")
         out[name] = Look(tuple(float(v) for v in rgba), specular=_unit(table.get("specular", 0.5), "specular", w),
                          shininess=_unit(table.get("shininess", 0.5), "shininess", w),
-                         emission=_unit(table.get("emission", 0.0), "emission", w))
+                         emission=_unit(table.get("emission", 0.0), "emission", w),
+                         refractive_index=_refractive_index(table, name, w))
     return out
+
+
+def _refractive_index(table: Mapping[str, Any], name: str, where: str) -> float:
+    """A material's ``refractive_index`` (1.0 to 3.0), else the default of its name
+    (:func:`~.description.default_refractive_index`)."""
+    value = table.get("refractive_index", default_refractive_index(name))
+    if not _is_number(value) or not 1.0 <= value <= 3.0:
+        raise MonitorgenError(f"{where}: refractive_index must be a number in [1, 3], got {value!r}")
+    return float(value)
 
 
 def _quat(value: Any, where: str) -> tuple[float, float, float, float]:
