@@ -206,7 +206,7 @@ class CaptureConfig:
                 "clean": not self.realism.enabled,
                 "scene": _scene_arguments(self.scene),
                 "viewpoints": dataclasses.asdict(self.viewpoints),
-                "realism": dataclasses.asdict(self.realism),
+                "realism": self.realism.arguments(),
                 **extra,
             }
         )

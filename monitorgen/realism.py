@@ -144,10 +144,13 @@ class RealismConfig:
     """The range of every effect (see the module docstring's table for the why of each default).
 
     ``enabled=False`` (the CLI's ``--clean``) makes :func:`sample_camera_settings` return
-    :meth:`CameraSettings.identity` without drawing from the generator.
+    :meth:`CameraSettings.identity` without drawing from the generator. ``refraction`` (the CLI's
+    ``--refraction``, off by default) bends the background seen through transparent objects
+    (:mod:`monitorgen.refraction`); it draws nothing and holds with ``enabled`` off too.
     """
 
     enabled: bool = True
+    refraction: bool = False
     # camera
     exposure: Range = (0.70, 1.30)
     white_balance: Range = (0.88, 1.12)
@@ -179,6 +182,14 @@ class RealismConfig:
         for name in ("jpeg_probability", "glare_probability"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise MonitorgenError(f"realism {name} must lie in [0, 1], got {getattr(self, name)}")
+
+    def arguments(self) -> dict[str, Any]:
+        """The fields as a capture's or a test set's arguments record them: ``refraction`` only when on, so
+        output made before the option keeps its arguments (and resumes)."""
+        out = dataclasses.asdict(self)
+        if not self.refraction:
+            del out["refraction"]
+        return out
 
 
 @dataclass(frozen=True)
