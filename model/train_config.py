@@ -73,13 +73,16 @@ class TrainConfig:
         log_every_steps: a ``log.csv`` row of the losses every this many steps.
         part_class_balance: the part loss's class-balance exponent ``beta`` (:class:`model.losses.PartLoss`):
             each pixel's cross-entropy weighted by ``f_c ** -beta`` (``f_c`` its class's share of the batch's
-            valid pixels) before the top-k; 0 (default): the plain top-k loss; 0.5 in ``configs/seal.toml``.
+            valid pixels) before the top-k; 0.5 (default): the rare seal weighs about 12x a plain pixel on make
+            train's shares; 0: the plain top-k loss (in 3 training seeds of each, the plain loss left the seal
+            unlearned in one, D1 seal IoU 0.00; the default learned it in all three, 0.33-0.34:
+            docs/training.md, "Configs over training seeds").
         ema_decay: keep an exponential moving average of the weights with this decay (0: off; e.g. 0.98, a
             window of about 50 steps); validation, ``checkpoint_best.pt`` and the final network use it
             (:mod:`model.ema`).
         ema_tau_steps: the average's ramp: its decay rises as ``ema_decay (1 - exp(-step / ema_tau_steps))``.
         part_lovasz_weight: factor of a Lovasz-softmax term (IoU surrogate per present part class, pixels
-            pooled over the batch) added to the part loss; 0 (default): off; 1.0 in ``configs/seal.toml``.
+            pooled over the batch) added to the part loss; 1.0 (default); 0: off.
             Both are training-only (the network and its checkpoints do not change), so a run may resume
             with other values.
         model: the network (``[model]`` table).
@@ -107,8 +110,8 @@ class TrainConfig:
     best_metric: str = "PartPQ"
     checkpoint_every_steps: int = 0
     log_every_steps: int = 5
-    part_class_balance: float = 0.0
-    part_lovasz_weight: float = 0.0
+    part_class_balance: float = 0.5
+    part_lovasz_weight: float = 1.0
     ema_decay: float = 0.0
     ema_tau_steps: float = 32.0
     model: EfficientPPSConfig = field(default_factory=_default_model)
