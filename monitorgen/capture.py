@@ -1,5 +1,6 @@
 """The capture: for each pose, place objects, move the arm, render blue, black and textured frames plus the
-simulator's ground truth, and write them to ``OUT`` in the frozen manifest format.
+simulator's ground truth, and write them to ``OUT`` in the frozen manifest format. With ``--refraction`` the
+clean frames see the screen bent through transparent objects (:mod:`monitorgen.refraction`) before the camera.
 
 Owns the per-pose loop (the ground truth of each pose from :mod:`monitorgen.ground_truth`), atomic
 pose folders (written under ``poses/.pose_XXXXX.tmp`` and renamed when complete) and resume; the manifest
@@ -111,6 +112,7 @@ class PoseRenderer:
 
         require_mujoco()  # a missing GL backend can fail as early as mujoco's import: one line, exit 2
         from .realism import sample_camera_settings  # noqa: F401  (fail early if realism is missing)
+        from .refraction import Refractor
         from .render import SceneRenderer
         from .scene import SceneDescription
         from .scene.builder import build_scene
@@ -140,6 +142,8 @@ class PoseRenderer:
             )
         self.designs = DesignSlots(self.scene, self.families) if any(self.families) else None
         """Rewrites the family slots' geoms for each pose's designs (None: a set without families)."""
+        self.refractor = Refractor(self.scene) if cfg.realism.refraction else None
+        """Bends the background seen through transparent objects (``--refraction``; None: off)."""
         self.data = self.scene.make_data()
         self.renderer = SceneRenderer(self.scene, cfg.size, cfg.size, shadows=cfg.scene.shadows)
         self.viewpoints = ViewpointSampler(self.scene, cfg.viewpoints, cfg.size, cfg.size)
@@ -219,6 +223,9 @@ class PoseRenderer:
             frames[stem] = r.rgb()
         depth = r.depth()
         gt, front = render_ground_truth(r, self.data, scene, placements)
+        refraction = None
+        if self.refractor is not None:
+            frames, refraction = self._refract(plan, frames, depth, front)
 
         pid = pose_id(plan.index)
         rel = f"{POSES_DIR}/{pid}"
@@ -254,10 +261,23 @@ class PoseRenderer:
                           "attempts": view.attempts},
             "camera_settings": settings.to_json(),
         }
+        if refraction is not None:
+            record["refraction"] = refraction
         result = PoseResult(frames, gt, depth.astype(np.float32), record, placements, settings, plan.noise_rng)
         if cfg.depth_sensor is not None:
             result.sensor_depth = self._sensor_depth(plan.index, frames, depth, front, record)
         return result
+
+    def _refract(self, plan: PosePlan, frames: dict[str, np.ndarray], depth: np.ndarray,
+                 front: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The pose's clean frames seen through its refracting objects (:mod:`monitorgen.refraction`), the gain
+        measured on its blue and black frames (flat screens, rendered anyway), and the record's summary."""
+        from .refraction import Refractor, screen_gain
+
+        field = self.refractor.field(self.renderer, self.data, plan.pool or self.scene.pool, depth, front)
+        textures = {stem: texture for stem, _, texture in plan.textures}
+        gain = screen_gain(field, frames["blue"], frames["black"], textures["blue"], textures["black"])
+        return Refractor.apply(frames, textures, field, gain), field.summary()
 
     def _sensor_depth(self, index: int, frames: dict[str, np.ndarray], depth: np.ndarray, front: np.ndarray,
                       record: dict[str, Any]) -> np.ndarray:

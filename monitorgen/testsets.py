@@ -7,7 +7,8 @@
   training (the object set's ``split = "test"`` models, docs/objects.md) beside the training objects.
 * Rendered from the flange camera as in the capture (the same arm, IK viewpoints, renderer, ground-truth
   composition :func:`monitorgen.ground_truth.compose_ground_truth` with its film-hidden pass, and camera realism
-  :func:`monitorgen.realism.apply_camera`). Where objects overlap the front object owns its pixels, and a seal
+  :func:`monitorgen.realism.apply_camera`; with ``--refraction`` the surface seen through transparent objects
+  bent, :mod:`monitorgen.refraction`). Where objects overlap the front object owns its pixels, and a seal
   is labelled where it is visible (through its own bag's port film, as an annotator sees it; not through
   another object lying on it).
 
@@ -155,7 +156,7 @@ class TestSetsConfig:
 
         objects = short_name(self.objects_set)  # recorded only when not the default set (earlier sets' arguments)
         return {"testset": name, "size": self.size, "seed": self.seed, "shadows": self.shadows,
-                "realism": _jsonable(dataclasses.asdict(self.realism)), "generator_version": GENERATOR_VERSION,
+                "realism": _jsonable(self.realism.arguments()), "generator_version": GENERATOR_VERSION,
                 **({} if objects == "default" else {"objects_set": objects})}
 
 
@@ -314,6 +315,7 @@ class SetRenderer:
         from .gl import require_mujoco
 
         require_mujoco()
+        from .refraction import Refractor
         from .render import SceneRenderer
         from .scene.surfaces import build_drawer_scene, build_tabletop_scene
 
@@ -324,6 +326,7 @@ class SetRenderer:
         self.unseen = np.array([i for i, a in enumerate(pool) if a.unseen])
         self.data = self.scene.make_data()
         self.renderer = SceneRenderer(self.scene, cfg.size, cfg.size, shadows=cfg.shadows)
+        self.refractor = Refractor(self.scene) if cfg.realism.refraction else None
         vcfg = ViewpointConfig(distance=spec.distance, elevation=spec.elevation, require_full_screen=False)
         self.viewpoints = surface_viewpoints(self.scene, vcfg, cfg.size, cfg.size,
                                             np.asarray(spec.surface.frame_half_extent), spec.target_jitter)
@@ -396,6 +399,9 @@ class SetRenderer:
         r.set_screen_texture(plan["texture"])
         r.update(self.data)
         rgb = r.rgb()
+        refraction = None
+        if self.refractor is not None:
+            rgb, refraction = self.refractor.refract_view(r, self.data, scene.pool, plan["texture"], rgb)
         gt, _ = render_ground_truth(r, self.data, scene, placements)
         objects = self._measure(placements, gt, view.joint_angles)
         settings = plan["settings"]
@@ -417,6 +423,7 @@ class SetRenderer:
                           "attempts": view.attempts},
             "lights": plan["lights"].to_json(),
             "camera_settings": settings.to_json(),
+            **({} if refraction is None else {"refraction": refraction}),
         }
         return {"rgb": rgb, "labels": gt, "record": record}
 
