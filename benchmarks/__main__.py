@@ -44,6 +44,8 @@ FIGURES = [
     ("train_images_per_s", "model", "train_images_per_s", "", None),
     ("train_step_s_default", "train_profile", "train_step_s", "(make train's step: 4 x 320 px, 2 threads)", None),
     ("train_speedup_freeze2", "train_profile", "train_step_speedup_freeze2", "(freeze_at=2 vs the default)", None),
+    ("train_speedup_exact", "train_profile", "train_step_speedup_exact",
+     "(the exact speed-ups vs their former paths)", None),
     ("train_guard_curves_moved", "train_guard", "curves_moved",
      "0 (30 steps: frozen data, fresh labels vs accepted)", lambda v: v == 0),
     ("params_millions", "model", "params_millions", "<= 8", lambda v: v <= 8),

@@ -42,6 +42,7 @@ from model.targets import targets_from_label_map
 from model.train_config import TrainConfig, load_config
 from monitorgen.io import write_json
 
+from benchmarks.legacy_step import LEGACY_PATHS, legacy
 from benchmarks.results import write_results
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,8 +70,15 @@ DEFAULT_VARIANTS = [
     "freeze2=model.freeze_at=2",
     "nchw=model.channels_last=false",
     "per_tensor_adamw=bench.optimizer=loop",
+    "roi64=model.box_batch_size_per_image=64",
+    "old_losses=bench.legacy=losses",
+    "old_heads=bench.legacy=heads",
+    "old_relu6=bench.legacy=activations",
+    "old_exact=bench.legacy=losses+heads+activations",
 ]
-"""``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster)."""
+"""``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster). The
+``old_*`` variants run the default step on former paths (:mod:`benchmarks.legacy_step`) that an exact speed-up
+replaced: there the ratio is below 1, and its inverse is that speed-up."""
 
 
 def _module(net: torch.nn.Module, path: str) -> torch.nn.Module | None:
@@ -119,9 +127,10 @@ def batch_from(config: TrainConfig, dataset: Path | None, seed: int = 0):
     return [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes], None, "synthetic scenes"
 
 
-BENCH_KEYS = {"bench.optimizer": ("loop", "fused")}
+BENCH_KEYS = {"bench.optimizer": ("loop", "fused"), "bench.legacy": LEGACY_PATHS}
 """Overrides the benchmark itself applies (not config fields): ``bench.optimizer=loop`` steps AdamW tensor by
-tensor and clips without foreach (the engine's former step)."""
+tensor and clips without foreach (the engine's former step); ``bench.legacy=NAME[+NAME...]`` runs the step
+on those former paths of :mod:`benchmarks.legacy_step`."""
 
 
 def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -129,8 +138,10 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
     for text in overrides:
         key, _, value = text.partition("=")
         if key in BENCH_KEYS:
-            if value not in BENCH_KEYS[key]:
-                raise SystemExit(f"Error: {key} must be one of {', '.join(BENCH_KEYS[key])}, got {value!r}")
+            values = value.split("+") if key == "bench.legacy" else [value]
+            if not value or any(v not in BENCH_KEYS[key] for v in values):
+                raise SystemExit(f"Error: {key} must be {'a +-list' if key == 'bench.legacy' else 'one'} of "
+                                 f"{', '.join(BENCH_KEYS[key])}, got {value!r}")
             bench[key] = value
         else:
             config.append(text)
@@ -152,13 +163,16 @@ class Step:
                                                weight_decay=config.weight_decay, foreach=False)
         self.config = config
         self.images, self.targets = images, targets
+        legacy_paths = (bench or {}).get("bench.legacy")
+        self.legacy = legacy_paths.split("+") if legacy_paths else []
 
     def __call__(self) -> float:
         t0 = time.perf_counter()
-        losses = self.net(self.images, self.targets)
-        loss = sum(losses.values())
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        with legacy(self.net, self.legacy):
+            losses = self.net(self.images, self.targets)
+            loss = sum(losses.values())
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
         with record_function(SCOPE + "optimizer"):
             if self.config.grad_clip_norm is not None:
                 torch.nn.utils.clip_grad_norm_(
@@ -268,6 +282,8 @@ def ab(variants: dict[str, list[str]], config_path: Path, dataset: Path | None, 
         out[name] = {"overrides": variants.get(name, []), "step_s": round(float(np.median(t)), 3),
                      "images_per_s": round(base.batch_size / float(np.median(t)), 2),
                      "speedup_vs_baseline": round(ratio, 3)}
+        if steps[name].legacy:  # a former path: the current one's speed-up is the inverse
+            out[name]["current_path_speedup"] = round(1.0 / ratio, 3)
     return out
 
 
@@ -305,10 +321,12 @@ def main(argv: list[str] | None = None) -> int:
     if variants:
         result["ab"] = ab(variants, args.config, dataset, args.rounds)
         for name, r in result["ab"].items():
+            current = f"  (current path x{r['current_path_speedup']:.2f})" if "current_path_speedup" in r else ""
             print(f"{name:24s} step {r['step_s']:6.3f} s  {r['images_per_s']:5.2f} images/s  "
-                  f"x{r['speedup_vs_baseline']:.2f} vs baseline  {','.join(r['overrides'])}")
+                  f"x{r['speedup_vs_baseline']:.2f} vs baseline  {','.join(r['overrides'])}{current}")
     if "ab" in result:
         result["train_step_speedup_freeze2"] = result["ab"].get("freeze2", {}).get("speedup_vs_baseline")
+        result["train_step_speedup_exact"] = result["ab"].get("old_exact", {}).get("current_path_speedup")
         result["train_step_s"] = result["ab"]["baseline"]["step_s"]
     written = write_results("train_profile", result)
     if args.out is not None:

@@ -69,10 +69,18 @@ class EfficientPPSConfig:
         anchor_aspect_ratios: anchor aspect ratios, shared by all levels.
         rpn_pre_nms_top_n_train / rpn_pre_nms_top_n_test: proposals kept per level before NMS.
         rpn_post_nms_top_n_train / rpn_post_nms_top_n_test: proposals kept after NMS.
-        rpn_nms_thresh, rpn_fg_iou_thresh, rpn_bg_iou_thresh, rpn_batch_size_per_image, rpn_positive_fraction.
+        rpn_nms_thresh, rpn_fg_iou_thresh, rpn_bg_iou_thresh, rpn_positive_fraction: the RPN's usual knobs.
+        rpn_batch_size_per_image: anchors sampled per image for the RPN's losses (at most
+            ``rpn_positive_fraction`` of them positive; torchvision 256). Only the losses read them: the cost
+            does not depend on it.
         box_representation_size: width of the box head's two fully connected layers (torchvision 1024).
-        box_score_thresh, box_nms_thresh, box_fg_iou_thresh, box_bg_iou_thresh, box_batch_size_per_image,
-        box_positive_fraction, box_detections_per_img: the RoI heads' usual knobs.
+        box_score_thresh, box_nms_thresh, box_fg_iou_thresh, box_bg_iou_thresh, box_positive_fraction,
+            box_detections_per_img: the RoI heads' usual knobs.
+        box_batch_size_per_image: RoIs sampled per image in training from the proposals and the ground-truth
+            boxes (at most ``box_positive_fraction`` of them positive, torchvision 512, COCO's). With
+            ``rpn_post_nms_top_n_train`` 100 proposals an image has at most 100 + its objects to sample from,
+            so the default 128 keeps all of them but positives beyond 32; each costs a box RoIAlign (forward and its
+            single-threaded backward) and the box head, each positive one a mask RoIAlign and the mask head.
         mask_head_layers / mask_head_channels: depthwise separable 3x3 convs of the mask head at 14 x 14.
             Defaults 64 wide and 10 detections (96 and 20 before; the test sets hold at most 5 objects an image).
     Fusion (inference only; see :mod:`model.fusion`)

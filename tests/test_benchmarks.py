@@ -14,7 +14,7 @@ from benchmarks.bench_peers import ratio, rounds
 from benchmarks.bench_train_peers import (EfficientPPSStep, changed_fraction, failures, maskrcnn_step, maskrcnn_targets,
                                           thing_classes, trainable, yolo_batch)
 from benchmarks.results import write_results
-from benchmarks.bench_train_profile import DEFAULT_CONFIG, batch_from
+from benchmarks.bench_train_profile import DEFAULT_CONFIG, DEFAULT_VARIANTS, Step, _parse_variant, batch_from, split_overrides
 from benchmarks import bench_train_guard as guard_mod
 from model.train_config import load_config
 
@@ -114,6 +114,24 @@ def test_bench_json_carries_the_training_step_ratios(tmp_path, capsys):
     bench_main.print_table(bench)
     lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.strip()}
     assert lines["train_step_vs_yolo11n_seg"].endswith("MISSED")
+
+
+def test_train_profile_variants_parse_run_former_paths_and_reject_unknown_ones():
+    for text in DEFAULT_VARIANTS:  # every default variant is a known bench key or a real config field
+        config_overrides, _ = split_overrides(_parse_variant(text)[1])
+        load_config(DEFAULT_CONFIG, config_overrides)
+    config_overrides, bench = split_overrides(["model.box_batch_size_per_image=64", "bench.legacy=losses+heads"])
+    assert config_overrides == ["model.box_batch_size_per_image=64"] and bench == {"bench.legacy": "losses+heads"}
+    assert load_config(DEFAULT_CONFIG, config_overrides).model.box_batch_size_per_image == 64
+    for bad in ("bench.legacy=losses+fast", "bench.legacy=", "bench.optimizer=slow"):
+        with pytest.raises(SystemExit):
+            split_overrides([bad])
+    config = load_config(DEFAULT_CONFIG, ["batch_size=1", "model.input_size=64", "model.pretrained=false"])
+    images, targets, taxonomy, _ = batch_from(config, None)
+    step = Step(config, images, targets, taxonomy, {"bench.legacy": "activations"})
+    assert step() > 0
+    trained = [m.inplace for s in step.net.backbone.stages for m in s.modules() if hasattr(m, "inplace")]
+    assert trained and not any(trained)  # the former in-place ReLU6 only inside the step
 
 
 def _curve(n=4, shift_at=None, by=0.0):
