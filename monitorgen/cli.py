@@ -61,6 +61,8 @@ def _echo_label_report(out: Path, report, no_quality: bool, suffix: str = "") ->
 @click.option("--texture-dir", type=click.Path(path_type=Path), default=None,
               help="Folder of images (e.g. dtd/images) instead of the generated DTD-like textures.")
 @click.option("--clean", is_flag=True, help="No camera realism (noise, exposure, screen non-uniformity...).")
+@click.option("--refraction", is_flag=True,
+              help="Bend the screen seen through transparent objects (Snell's law; docs/textures_and_realism.md).")
 @click.option("--per-pose", "per_pose", type=(int, int), default=(2, 4), show_default=True,
               help="Objects per pose: MIN MAX.")
 @click.option("--distance", type=(float, float), default=(0.30, 0.42), show_default=True,
@@ -87,8 +89,8 @@ def _echo_label_report(out: Path, report, no_quality: bool, suffix: str = "") ->
 @click.option("--objects-set", "objects_set", default=None, metavar="NAME",
               help="Short for --objects scenes/objects/NAME.toml: default, bag_b (a second transfusion-bag design; "
                    "mask with --parts monitorgen/mask/specs/bag_b.toml), film_050 ... film_001.")
-def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, per_pose, distance, elevation, azimuth,
-            no_shadows, workers, arm, shard, depth_sensor, cell, objects_file, objects_set):
+def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, refraction, per_pose, distance, elevation,
+            azimuth, no_shadows, workers, arm, shard, depth_sensor, cell, objects_file, objects_set):
     """Render blue, black and textured frames with exact ground truth from a robot flange camera."""
     from .capture import run_capture
     from .config import CaptureConfig, SceneConfig, ViewpointConfig, parse_shard
@@ -100,7 +102,7 @@ def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, per_p
         scene=SceneConfig(objects=tuple(per_pose), overlap=overlap, shadows=not no_shadows, arm=arm,
                           objects_set=_objects_choice(objects_file, objects_set)),
         viewpoints=ViewpointConfig(distance=tuple(distance), elevation=tuple(elevation), azimuth=tuple(azimuth)),
-        realism=RealismConfig(enabled=not clean), workers=workers,
+        realism=RealismConfig(enabled=not clean, refraction=refraction), workers=workers,
         shard=None if shard is None else parse_shard(shard),
         depth_sensor=sensor_model(depth_sensor), cell=cell,
     )
@@ -320,19 +322,22 @@ def seeds(evals, testset, markdown_out):
 @click.option("--sets", default="D1,D2,D3,D4", show_default=True,
               help="Comma-separated sets: D1 tabletop, D2 tabletop with overlaps, D3 drawer, D4 drawer with overlaps.")
 @click.option("--clean", is_flag=True, help="No camera realism (noise, exposure, blur, JPEG).")
+@click.option("--refraction", is_flag=True,
+              help="Bend the surface seen through transparent objects (Snell's law; docs/textures_and_realism.md).")
 @click.option("--objects", "objects_file", type=click.Path(path_type=Path), default=None, metavar="FILE",
               help="Object-set file: its train models and, as unseen variants, its split = \"test\" models "
                    "[default: scenes/objects/default.toml].")
 @click.option("--objects-set", "objects_set", default=None, metavar="NAME",
               help="Short for --objects scenes/objects/NAME.toml.")
-def testsets(out, images, size, seed, sets, clean, objects_file, objects_set):
+def testsets(out, images, size, seed, sets, clean, refraction, objects_file, objects_set):
     """Render the test sets D1-D4 (tabletop and drawer, no monitor) with the simulator's exact labels."""
     from .realism import RealismConfig
     from .testsets import TestSetsConfig, run_testsets
 
     names = tuple(s.strip() for s in sets.split(",") if s.strip())
     cfg = TestSetsConfig(out=out, images=images, size=size, seed=seed, sets=names,
-                         realism=RealismConfig(enabled=not clean), objects_set=_objects_choice(objects_file, objects_set))
+                         realism=RealismConfig(enabled=not clean, refraction=refraction),
+                         objects_set=_objects_choice(objects_file, objects_set))
     for r in run_testsets(cfg):
         s = r.summary
         click.echo(f"{out / r.name}: {r.images_total} images ({r.images_rendered} rendered now in {r.seconds:.0f} s); "
