@@ -186,7 +186,7 @@ def profile_rows(repeats: int = 7) -> dict:
     stage, timed one after the other on one D1 image or capture frame), with every detection fused (the worst
     case: untrained heads give the 20 detections ``box_detections_per_img`` allows)."""
     from model import EfficientPPS
-    from model.predict import image_tensor
+    from model.data import image_tensor
 
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
@@ -255,10 +255,11 @@ def onnx_rows(checkpoint_path: Path | None = None) -> dict:
     share of pixels with equal semantic, instance and part ids over all the images; logits: the largest
     absolute difference of the graph's semantic/part logits from torch's.
     """
-    from model import EfficientPPS, checkpoint
-    from model.export import export_network
-    from model.onnx_runtime import OnnxEfficientPPS
-    from model.predict import image_tensor
+    from model import EfficientPPS
+    from model.data import image_tensor
+    from model.export import checkpoint
+    from model.export.onnx_export import export_network
+    from model.export.onnx_runtime import OnnxEfficientPPS
 
     torch.set_num_threads(THREADS)
     if checkpoint_path is None:

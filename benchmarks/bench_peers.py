@@ -41,7 +41,7 @@ INSTALL = "install the peers with: .venv/bin/python -m pip install -e '.[bench]'
 
 def bench_image() -> tuple[torch.Tensor, str]:
     """One 480 x 480 float image: D1's first image when the test sets exist, else a seeded random one."""
-    from model.predict import image_tensor
+    from model.data import image_tensor
     from monitorgen.io import read_image, read_json
 
     if (D1 / "dataset.json").is_file():

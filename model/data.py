@@ -1,7 +1,7 @@
 """Reading a dataset folder (``monitorgen mask`` output, or a test set in the same format) for the network.
 
 Owns: checking a dataset folder for training, the train/val/test item lists from ``dataset.json``, one
-item as the network's input (``[3, H, W]`` float in [0, 1]) plus targets built by
+item as the network's input (``[3, H, W]`` float in [0, 1], :func:`image_tensor`) plus targets built by
 :func:`model.targets.targets_from_label_map` after :mod:`model.augment`, and the epoch samplers.
 Reads files only (never writes); imports only ``monitorgen.labels``, ``monitorgen.io``, ``monitorgen.errors``,
 ``monitorgen.taxonomy`` and ``monitorgen.formats`` from monitorgen (the dataset format is read from its JSON, not from
@@ -33,7 +33,6 @@ from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
 from .augment import AugmentConfig, augment
-from .predict import image_tensor
 from .targets import targets_from_label_map
 
 DATASET_FORMAT = "monitorgen-dataset"
@@ -111,6 +110,11 @@ def items(root: str | Path, split: str, meta: dict | None = None) -> list[Item]:
                 raise MonitorgenError(f"{p}: listed in {root / 'dataset.json'} but missing")
         out.append(item)
     return out
+
+
+def image_tensor(image: np.ndarray) -> torch.Tensor:
+    """RGB uint8 (H, W, 3) -> float [3, H, W] in [0, 1], the network's input."""
+    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
 
 
 def sample_rng(seed: int, epoch: int, index: int) -> np.random.Generator:

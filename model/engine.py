@@ -8,7 +8,7 @@ Owns the run folder and the loop. ``train(dataset, out, config, resume)`` (what 
                 RUN/checkpoint_best.pt when the best metric improved; RUN/checkpoint_last.pt (full state)
 
 Run folder ``RUN/``: ``config.toml`` (the resolved config), ``checkpoint_last.pt`` (network, optimizer,
-scheduler, GradScaler, epoch, step, RNG states, config; :mod:`model.checkpoint` format, ``extra["kind"] ==
+scheduler, GradScaler, epoch, step, RNG states, config; :mod:`model.export.checkpoint` format, ``extra["kind"] ==
 "train-state"``), ``checkpoint_best.pt`` (network and its val scores), ``log.csv`` (a row of losses every
 ``log_every_steps`` steps and one of val scores per validation), ``val_scores.json`` (written when the run
 ends: best and last scores), ``tensorboard/`` where the ``tensorboard`` package is installed.
@@ -46,9 +46,10 @@ from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import VOID, Taxonomy
 from monitorgen.io import atomic_write_bytes, read_json, write_json
 
-from . import checkpoint as ckpt
 from .data import EpochSampler, EvalSet, TrainSet, collate, dataset_taxonomy, items, prefetched, read_meta
+from .efficientpps import EfficientPPS
 from .ema import WeightEMA
+from .export import checkpoint as ckpt
 from .losses import PartLoss
 from .partpq import PartPQ
 from .targets import to_label_map
@@ -548,8 +549,6 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
         torch.cuda.set_device(device)
     trainset = TrainSet(plan.dataset, config.augment, config.seed, meta=plan.meta)
     valset = EvalSet(plan.dataset, "val", meta=plan.meta)
-
-    from .efficientpps import EfficientPPS
 
     seed_everything(config.seed)
     state = State()

@@ -268,7 +268,7 @@ def _network_predictions(config: EvaluateConfig, sets: list[TestSet], net, bar):
     """Yield (set, index, {fusion: LabelMap}) for every image, from the network (or its cached PNGs)."""
     import torch
 
-    from .predict import image_tensor
+    from .data import image_tensor
     from .targets import to_label_map
 
     cache = config.out / "predictions"
@@ -313,7 +313,7 @@ def evaluate(config: EvaluateConfig) -> dict:
         load_toolkit()  # one line before anything is written when the toolkit is not installed
     net = None
     if config.checkpoint is not None:
-        from . import checkpoint
+        from .export import checkpoint
 
         net = checkpoint.load(config.checkpoint, fold_batch_norm=True)  # its one-line errors come before any write
         for s in sets:

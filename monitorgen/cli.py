@@ -254,7 +254,7 @@ def preview(dataset_dir, out, images, split):
 @click.argument("images", nargs=-1, required=True, type=click.Path(path_type=Path))
 def predict(checkpoint, onnx_file, fusion, out, no_overlays, images):
     """Run EfficientPPS on IMAGES: OUT/NAME.png (R semantic, G instance, B part) and OUT/NAME_overlay.png."""
-    from model.predict import PredictConfig, predict_images
+    from model.export.predict import PredictConfig, predict_images
 
     config = PredictConfig(checkpoint, tuple(images), out, fusion, overlays=not no_overlays, onnx=onnx_file)
     click.echo(f"{out}: {len(predict_images(config))} label maps")
@@ -437,7 +437,7 @@ def train(dataset_dir, out, config_file, overrides, resume, no_progress):
                    + ", ".join(f"{k} {'-' if v is None else f'{v:.1f}'}" for k, v in show.items()))
 
 
-# export (model.export): the network to ONNX, for ONNX Runtime (`predict --onnx`)
+# export (model.export.onnx_export): the network to ONNX, for ONNX Runtime (`predict --onnx`)
 @main.command()
 @click.option("--checkpoint", required=True, type=click.Path(path_type=Path), help="EfficientPPS checkpoint (.pt).")
 @click.option("--onnx", "onnx_file", required=True, type=click.Path(path_type=Path), help="ONNX file to write.")
@@ -445,7 +445,7 @@ def train(dataset_dir, out, config_file, overrides, resume, no_progress):
               help="Network-resolution input the graph takes (default: input_size square, e.g. 480 480).")
 def export(checkpoint, onnx_file, image_size):
     """Export the checkpoint's network (backbone, FPN, heads, Mask R-CNN parts) to ONNX; see docs/onnx.md."""
-    from model.export import export_checkpoint
+    from model.export.onnx_export import export_checkpoint
 
     path = export_checkpoint(checkpoint, onnx_file, None if image_size is None else tuple(image_size))
     click.echo(f"{path}: {path.stat().st_size / 2**20:.1f} MB")

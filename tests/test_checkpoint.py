@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from model import EfficientPPS, checkpoint
+from model import EfficientPPS
+from model.export import checkpoint
 from model.synthetic import synthetic_scene
 from monitorgen.errors import MonitorgenError
 

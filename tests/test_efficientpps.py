@@ -186,7 +186,7 @@ def test_predict_fusions_gives_each_variant_as_the_single_fusion_call_does():
 def test_another_taxonomy_sizes_the_heads_trains_fuses_scores_and_survives_a_checkpoint(tmp_path):
     """2 stuff classes, 3 thing classes, two of them with parts: the heads, detector, fusion, PartPQ and the
     checkpoint all follow the taxonomy, none of it the default set's."""
-    from model import checkpoint
+    from model.export import checkpoint
     from model.partpq import PartPQ
     from model.targets import to_label_map
     from monitorgen.taxonomy import Taxonomy

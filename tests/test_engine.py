@@ -3,17 +3,19 @@
 import csv
 import json
 import os
+import pickletools
 import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
 import torch
 from click.testing import CliRunner
 
-from model import checkpoint
 from model.engine import lr_factor, train
+from model.export import checkpoint
 from monitorgen.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -67,7 +69,7 @@ def test_stop_and_resume_gives_the_uninterrupted_weights(tiny_dataset, tiny_run,
 def test_run_folder_contents(tiny_run):
     for name in ("checkpoint_last.pt", "checkpoint_best.pt", "config.toml", "log.csv", "val_scores.json"):
         assert (tiny_run / name).is_file(), name
-    net = checkpoint.load(tiny_run / "checkpoint_best.pt")  # the model.checkpoint format, weights_only
+    net = checkpoint.load(tiny_run / "checkpoint_best.pt")  # the model.export.checkpoint format, weights_only
     assert net.config.fpn_channels == 16
     extra = torch.load(tiny_run / "checkpoint_last.pt", weights_only=True)["extra"]
     assert {"optimizer", "scheduler", "scaler", "rng", "train_config", "state"} <= set(extra)
@@ -77,6 +79,30 @@ def test_run_folder_contents(tiny_run):
     with open(tiny_run / "log.csv", newline="") as f:
         kinds = [r["kind"] for r in csv.DictReader(f)]
     assert kinds.count("val") == 2 and kinds.count("train") == 4
+
+
+def pickled_globals(path: Path) -> set[str]:
+    """Every class or function a torch checkpoint's pickle names, as ``module.name``."""
+    with zipfile.ZipFile(path) as z:
+        data = z.read(next(n for n in z.namelist() if n.endswith("/data.pkl")))
+    names, strings = set(), []
+    for op, arg, _ in pickletools.genops(data):
+        if op.name == "GLOBAL":
+            names.add(arg.replace(" ", "."))
+        elif op.name == "STACK_GLOBAL":
+            names.add(".".join(strings[-2:]))
+        if isinstance(arg, str):
+            strings.append(arg)
+    return names
+
+
+def test_checkpoints_name_no_module_of_ours(tiny_run):
+    """Both checkpoints of a run pickle only torch's tensor rebuilders and plain containers: no class is stored by
+    its module path, so moving or renaming a module of model/ or monitorgen/ never breaks a saved run."""
+    for name in ("checkpoint_last.pt", "checkpoint_best.pt"):
+        names = pickled_globals(tiny_run / name)
+        assert names and all(n.startswith(("torch.", "collections.OrderedDict")) for n in names), (name, names)
+        assert not any(n.startswith(("model.", "monitorgen.")) for n in names)
 
 
 def test_lr_schedule_warms_up_then_decays():

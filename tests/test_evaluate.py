@@ -8,10 +8,11 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from model import EfficientPPS, checkpoint
+from model import EfficientPPS
+from model.data import image_tensor
 from model.evaluate import EvaluateConfig, evaluate, with_paper_total
+from model.export import checkpoint
 from model.partpq import PartPQ
-from model.predict import image_tensor
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map, to_label_map
 from monitorgen.cli import main

@@ -1,4 +1,4 @@
-"""model.export + model.onnx_runtime: the ONNX graph on ONNX Runtime agrees with torch; ``export`` and
+"""model.export.onnx_export + model.export.onnx_runtime: the ONNX graph on ONNX Runtime agrees with torch; ``export`` and
 ``predict --onnx`` on the command line; each bad input one line, exit 2, nothing written.
 
 Never skipped: onnx and onnxruntime are in the ``test`` extra, and a missing one fails here.
@@ -17,8 +17,9 @@ import torch
 from click.testing import CliRunner
 
 import onnxruntime  # noqa: F401  (a missing runtime must fail the test, not skip it)
-from model import EfficientPPS, checkpoint
-from model.onnx_runtime import OnnxEfficientPPS
+from model import EfficientPPS
+from model.export import checkpoint
+from model.export.onnx_runtime import OnnxEfficientPPS
 from model.synthetic import synthetic_scene
 from monitorgen.cli import main
 from monitorgen.io import write_image
@@ -62,7 +63,7 @@ def test_onnx_runtime_agrees_with_torch(exported):
     assert ort_net.image_size == (SIZE, SIZE) and ort_net.config == net.config
     assert ort_net.taxonomy == net.taxonomy == OTHER_SET  # read back from the ONNX metadata
     assert int(graph_parts(ort_net)) == OTHER_SET.num_parts
-    from model.predict import image_tensor
+    from model.data import image_tensor
 
     detections = 0
     for image in _images():

@@ -6,8 +6,9 @@ from collections import OrderedDict
 import pytest
 import torch
 
-from model import EfficientPPS, checkpoint
+from model import EfficientPPS
 from model.config import EfficientPPSConfig
+from model.export import checkpoint
 from model.heads.part import PartHead
 from model.heads.semantic import SemanticHead
 from model.losses import top_k_cross_entropy

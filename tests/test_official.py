@@ -9,8 +9,9 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from model import EfficientPPS, checkpoint
-from model.predict import image_tensor
+from model import EfficientPPS
+from model.data import image_tensor
+from model.export import checkpoint
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
 from monitorgen.cli import main

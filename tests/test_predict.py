@@ -5,8 +5,10 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from model import EfficientPPS, checkpoint
-from model.predict import PredictConfig, image_tensor, predict_images
+from model import EfficientPPS
+from model.data import image_tensor
+from model.export import checkpoint
+from model.export.predict import PredictConfig, predict_images
 from model.synthetic import synthetic_scene
 from monitorgen.cli import main
 from monitorgen.io import read_image, write_image
@@ -85,7 +87,7 @@ def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(files, tmp_path, ca
 
 
 def test_output_names_take_the_parent_folder_when_file_names_collide(tmp_path):
-    from model.predict import output_names
+    from model.export.predict import output_names
     from monitorgen.errors import MonitorgenError
 
     assert output_names((tmp_path / "a/x.png", tmp_path / "b/y.png")) == ["x", "y"]

@@ -8,5 +8,6 @@ the jointed bags, the other objects, ground-truth tables), :mod:`.perceive` (fla
 network or oracle label map, targets, support plane, rays), :mod:`.grasp_point` (pure numpy geometry),
 :mod:`.motion` (mink IK, trajectory, servo execution), :mod:`.trial` (the picks of a scene with retries),
 :mod:`.run` (config, resume, ``monitorgen grasp``), :mod:`.report` (table, pictures, GIF). This package may use
-both the capture side (scene, render, realism, depth sensor) and the network (model.checkpoint, model.predict).
+both the capture side (scene, render, realism, depth sensor) and the network (model.export.checkpoint,
+model.export.predict).
 """

@@ -3,9 +3,9 @@ sensor's depth, the simulator's ground truth), the label map of a perception (Ef
 the oracle: the ground truth itself), the target objects with their parts, and their points on the table.
 
 Owns the camera's picture of the grasp cell and the conversion from a label map and a depth image to world
-points. Must not move the arm or step the physics; the network is used through :mod:`model.checkpoint` and
-:func:`model.predict.predict_image` only (a forward hook on its part head reads the part logits of the same
-pass). Class and part ids come from the perception's taxonomy, by name.
+points. Must not move the arm or step the physics; the network is used through
+:mod:`model.export.checkpoint` and :func:`model.export.predict.predict_image` only (a forward hook on its part
+head reads the part logits of the same pass). Class and part ids come from the perception's taxonomy, by name.
 
 What the network says of its own masks (:class:`Confidence`, for :mod:`.confidence`): each instance's detection
 score (``scores[instance_index[k - 1]]`` for instance id ``k``) and the part head's probabilities
@@ -153,7 +153,7 @@ class OraclePerception:
 
 
 class NetworkPerception:
-    """EfficientPPS from a checkpoint (``model.checkpoint.load``), M_P fusion by default; its label maps are in
+    """EfficientPPS from a checkpoint (``model.export.checkpoint.load``), M_P fusion by default; its label maps are in
     the checkpoint's taxonomy."""
 
     name = "network"
@@ -161,7 +161,7 @@ class NetworkPerception:
     def __init__(self, checkpoint: Path, fusion: str = "M_P") -> None:
         import torch
 
-        from model import checkpoint as ckpt
+        from model.export import checkpoint as ckpt
 
         from ..taxonomy import default_taxonomy
 
@@ -183,7 +183,7 @@ class NetworkPerception:
         """The label map and the network's confidence, from one forward pass (see the module docstring)."""
         import torch  # lazy: an oracle-only run never imports torch
 
-        from model.predict import predict_image
+        from model.export.predict import predict_image
 
         captured: list = []
         hook = self.net.part_head.register_forward_hook(lambda _m, _i, out: captured.append(out))

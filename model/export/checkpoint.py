@@ -6,7 +6,8 @@ Layout: ``{"format": "efficientpps", "version": 1, "config": {...}, "taxonomy": 
 (:meth:`monitorgen.taxonomy.Taxonomy.to_dict`); a checkpoint written before it existed has none and reads as
 the default taxonomy (the only one there was). ``extra`` is for the trainer (epoch, metrics, optimiser state)
 and must itself be plain data and tensors.
-Files are written atomically (temporary name, then rename). Owns the file format only.
+Nothing is pickled by class or module path (``weights_only``), so moving a module never breaks an existing
+checkpoint. Files are written atomically (temporary name, then rename). Owns the file format only.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from monitorgen.errors import MonitorgenError
 from monitorgen.io import atomic_write_bytes
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
-from .config import EfficientPPSConfig, with_legacy_defaults
+from ..config import EfficientPPSConfig, with_legacy_defaults
+from ..efficientpps import EfficientPPS
 
 FORMAT = "efficientpps"
 VERSION = 1
@@ -76,8 +78,6 @@ def load(path: str | Path, map_location: str | torch.device = "cpu", fold_batch_
     """The network stored at ``path``, in eval mode. The backbone is built without ImageNet weights (the
     checkpoint holds all weights), so loading never needs the pretrained files. ``fold_batch_norm`` folds
     the frozen backbone BNs into the convs for faster inference (the result cannot be saved again)."""
-    from .efficientpps import EfficientPPS
-
     payload = read(path, map_location)
     tax = taxonomy(payload, path)
     try:

@@ -16,7 +16,7 @@ outputs of the graph::
     scores           Float[N]
     masks            Float[N, 1, 28, 28] per-RoI mask probabilities of the detected class
 
-After the graph, :mod:`model.onnx_runtime` runs, with torch on CPU tensors, the steps that are not network
+After the graph, :mod:`model.export.onnx_runtime` runs, with torch on CPU tensors, the steps that are not network
 layers: the resize of an input to the network size before it (the network's own bilinear/antialias
 ``F.interpolate``, a no-op for 480 x 480 inputs) and, after it, the network's own post-processing
 (:meth:`model.efficientpps.EfficientPPS._postprocess`: the fusion of :mod:`model.fusion`, M_B/M_C/M_T/M_P,
@@ -90,7 +90,7 @@ def export_network(net: nn.Module, path: str | Path, image_size: tuple[int, int]
     ``image_size``: the network-resolution input (h, w) the graph takes; default ``config.input_size``
     square (what every square image is resized to).
     """
-    import onnx
+    import onnx  # optional dependency (the onnx extra): only an export needs it
 
     net = net.eval()
     c = net.config

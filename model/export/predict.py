@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from monitorgen.errors import MonitorgenError
 from monitorgen.io import read_image, write_image
@@ -23,9 +24,11 @@ from monitorgen.labels import LabelMap, overlay
 from monitorgen.taxonomy import Taxonomy
 from monitorgen.sheet import contact_sheet
 
+from ..config import FUSIONS
+from ..data import image_tensor
+from ..targets import to_label_map
 from . import checkpoint
-from .config import FUSIONS
-from .targets import to_label_map
+from .onnx_runtime import OnnxEfficientPPS
 
 
 @dataclass(frozen=True)
@@ -39,11 +42,6 @@ class PredictConfig:
     overlays: bool = True
     onnx: Path | None = None
     """An ONNX export (``monitorgen export``) to run on ONNX Runtime instead of the checkpoint (then None)."""
-
-
-def image_tensor(image: np.ndarray) -> torch.Tensor:
-    """RGB uint8 (H, W, 3) -> float [3, H, W] in [0, 1], the network's input."""
-    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
 
 
 def predict_image(net: torch.nn.Module, image: np.ndarray, fusion: str | None = None) -> tuple[LabelMap, dict[str, torch.Tensor]]:
@@ -109,9 +107,7 @@ def output_names(images: tuple[Path, ...]) -> list[str]:
 def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
     """Run the checkpoint's network on every image and write the label PNGs (and overlays); returns the label paths."""
     _check(config)
-    if config.onnx is not None:  # same outputs from ONNX Runtime (model.onnx_runtime)
-        from .onnx_runtime import OnnxEfficientPPS
-
+    if config.onnx is not None:  # same outputs from ONNX Runtime (model.export.onnx_runtime)
         net = OnnxEfficientPPS(config.onnx)
         for path in config.images:  # every input's size checked against the graph before anything is written
             net.check_input(*read_image(path).shape[:2])
@@ -120,8 +116,6 @@ def predict_images(config: PredictConfig, progress: bool = True) -> list[Path]:
     written = []
     iterator = config.images
     if progress:
-        from tqdm import tqdm
-
         iterator = tqdm(config.images, desc="predict", unit="image", file=sys.stderr)
     names = dict(zip(config.images, output_names(config.images)))
     for path in iterator:

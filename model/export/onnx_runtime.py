@@ -1,9 +1,10 @@
-"""EfficientPPS on ONNX Runtime: the graph of :mod:`model.export` plus the network's own pre/post-processing.
+"""EfficientPPS on ONNX Runtime: the graph of :mod:`model.export.onnx_export` plus the network's own
+pre/post-processing.
 
 ``net = OnnxEfficientPPS("model.onnx")`` behaves like an eval-mode :class:`model.efficientpps.EfficientPPS`
 for inference: ``net(images, fusion=None)`` takes a list of ``[3, H, W]`` float tensors in [0, 1] and returns
 the same list of output dicts (``semantic``, ``instance``, ``part``, ``instance_index``, ``boxes``, ``labels``,
-``scores``, ``masks`` at each input's size), so :func:`model.predict.predict_image` and
+``scores``, ``masks`` at each input's size), so :func:`model.export.predict.predict_image` and
 :func:`model.targets.to_label_map` work on it unchanged. Per image:
 
 1. resize to the network size exactly as ``EfficientPPS.preprocess`` does (torch ``F.interpolate``; nothing
@@ -29,14 +30,14 @@ import torch.nn.functional as F
 from monitorgen.errors import MonitorgenError
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
-from .config import EfficientPPSConfig, check_fusion
-from .efficientpps import EfficientPPS
-from .export import FORMAT, OUTPUTS, VERSION, network_size
+from ..config import EfficientPPSConfig, check_fusion
+from ..efficientpps import EfficientPPS
+from .onnx_export import FORMAT, OUTPUTS, VERSION, network_size
 
 
 def _import_onnxruntime():
     try:
-        import onnxruntime
+        import onnxruntime  # optional dependency (the onnx extra): only predict --onnx needs it
     except ImportError:
         raise MonitorgenError("onnxruntime is not installed: pip install 'monitorgen[onnx]'") from None
     return onnxruntime
