@@ -135,20 +135,20 @@ def same_bag(first: Candidate, others: list[Candidate], match_distance: float) -
 
 
 def second_choice(first: Candidate, others: list[Candidate], match_distance: float) -> Candidate | None:
-    """The second look's candidate that replaces ``first``, or None (keep the first): the other view of the same
-    bag (:func:`_same_bag`) where it has a grasp point and is trusted while the first is not, or is as trusted and
-    more trusted by its cues' trust, or the first has no grasp point; and where the first has no grasp point
-    (a rejected bag) and its bag is not matched, the second look's best where that has one."""
-    def usable(c: Candidate | None) -> bool:
-        return c is not None and isinstance(c.result, G.GraspPoint) and c.cues is not None
+    """The second look's candidate that replaces ``first``, or None (keep the first). Only a candidate with a grasp
+    point whose cues all agree (trusted and whole: not doubtful) replaces: the other view of the same bag
+    (:func:`same_bag`) where the first has no grasp point, is not trusted, or is less trusted by its cues' trust;
+    where the first has no grasp point and its bag is not found again, the second look's best. A second look that
+    is no surer than the first changes nothing (its grasp point would be a guess, and a pinch at a guess disturbs
+    the pile)."""
+    def sure(c: Candidate | None) -> bool:
+        return c is not None and isinstance(c.result, G.GraspPoint) and c.cues is not None and not c.cues.doubtful
 
     same = same_bag(first, others, match_distance)
     first_ok = isinstance(first.result, G.GraspPoint) and first.cues is not None
-    if usable(same):
-        if not first_ok or (same.cues.trusted, same.trust) > (first.cues.trusted, first.trust):
-            return same
-        return None
-    if not first_ok and others and usable(others[0]):
+    if sure(same):
+        return same if not first_ok or not first.cues.trusted or same.trust > first.trust else None
+    if not first_ok and same is None and others and sure(others[0]):
         return others[0]
     return None
 

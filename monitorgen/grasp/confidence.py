@@ -23,8 +23,11 @@ The verdicts:
 - rejected where ``L > max L_d + long_tol`` ("mask longer than any bag design") or ``W > max W_d + wide_tol``
   ("mask wider than any bag design"): such a mask spans more than one object; or where ``m < min_seal_mass``
   ("seal too faint");
-- trust ``= s e f_L`` with ``f_L = 1`` within ``length_tol`` of a design (whole), else
-  ``min(1, L / L_d*)`` (``L_d*`` the nearest design: a bag partly hidden looks short);
+- whole: ``L`` within ``length_tol`` of the nearest design's ``L_d*`` and ``W`` at most ``width_tol`` over its
+  ``W_d*`` (narrower is allowed: a bent or partly hidden bag; wider is a mask bled sideways onto a neighbour,
+  which puts the grasp point off the lug's middle);
+- trust ``= s e f_L`` with ``f_L = 1`` for a whole bag, else ``min(1, L / L_d*)`` (a bag partly hidden looks
+  short);
 - trusted: ``s >= min_score`` and ``e >= min_end_share`` (the trusted candidates rank first);
 - doubtful (a second look from another view is due): rejected, not trusted or not whole.
 """
@@ -53,7 +56,10 @@ class ConfidenceConfig:
     min_seal_mass: float = 6.0
     """Seal probability summed over the mask, pixels (``grasp_point``'s "no seal seen" needs 8 seal pixels)."""
     length_tol: float = 0.02
-    """A bag within this of a design's length is whole, m."""
+    """A bag within this of a design's length (and not too wide) is whole, m."""
+    width_tol: float = 0.02
+    """Wider than the nearest design by more than this: not whole, m (on seed 101's first scene the network's
+    masks that failed measured 125-144 mm across against design A's 105, those held 90-112 mm)."""
     long_tol: float = 0.04
     """Longer than the longest design by more than this: not one bag, m (a bag on a 5 cm pile seen from 0.42 m
     projects up to 13 % longer onto the lug's plane)."""
@@ -105,11 +111,13 @@ def end_share(t: np.ndarray, p: np.ndarray, length: float) -> float:
     return 0.0 if m <= 0 else float(p[t < -length / 2].sum() / m)
 
 
-def length_factor(length: float, designs: tuple[tuple[float, float], ...], tol: float) -> tuple[bool, float]:
-    """(whole, f_L): whole within ``tol`` of a design's length; else ``f_L = min(1, L / L_d*)``, the nearest design."""
-    nearest = min((d[0] for d in designs), key=lambda d: abs(length - d))
-    whole = abs(length - nearest) < tol
-    return whole, 1.0 if whole else min(1.0, length / nearest)
+def size_fit(length: float, width: float, designs: tuple[tuple[float, float], ...], cfg: ConfidenceConfig
+             ) -> tuple[bool, float]:
+    """(whole, f_L): whole where ``length`` lies within ``length_tol`` of the nearest design's and ``width`` at
+    most ``width_tol`` over that design's; ``f_L`` 1 for a whole bag, else ``min(1, L / L_d*)``."""
+    near_l, near_w = min(designs, key=lambda d: abs(length - d[0]))
+    whole = abs(length - near_l) < cfg.length_tol and width <= near_w + cfg.width_tol
+    return whole, 1.0 if whole else min(1.0, length / near_l)
 
 
 def rejection(length: float, width: float, mass: float, designs: tuple[tuple[float, float], ...],
@@ -136,7 +144,7 @@ def cues(points: np.ndarray, seal_p: np.ndarray, score: float, far_end: np.ndarr
     width = float(np.quantile(u, 0.98) - np.quantile(u, 0.02)) if len(u) else 0.0
     mass = float(np.sum(seal_p))
     share = end_share(t, np.asarray(seal_p, float), length)
-    whole, f_len = length_factor(length, designs, cfg.length_tol)
+    whole, f_len = size_fit(length, width, designs, cfg)
     trusted = score >= cfg.min_score and share >= cfg.min_end_share
     return Cues(score=float(score), seal_mass=mass, end_share=share, length=float(length), width=width,
                 whole=whole, trust=float(score * share * f_len), trusted=trusted,

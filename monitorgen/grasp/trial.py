@@ -308,7 +308,7 @@ class PickRunner:
         after a push (where no pinch fits for any bag) once more from the look pose."""
         s, d, c = self.scene, self.data, self.cfg
         step = self._step
-        looks, perceive_s, centred, pushes, estimate, second = 0, 0.0, False, [], None, None
+        looks, perceive_s, centred, pushes, estimate, second, extra = 0, 0.0, False, [], None, None, 0
         q = q_look
         while True:
             self.executor.run([Segment(q, self.motion.move_time, FINGER_OPEN, "look")], step)
@@ -320,17 +320,18 @@ class PickRunner:
             perceive_s += time.perf_counter() - t_perceive
             cands = self._candidates(view, labels, rng, memory, conf)
             best = cands[0] if cands else None
-            if (conf is not None and c.second_look and second is None and best is not None
-                    and (best.cues is None or best.cues.doubtful)):
+            at_border = best is not None and not centred and touches_border(best.target.mask, c.border_px)
+            if (conf is not None and c.second_look and second is None and best is not None and not at_border
+                    and (best.cues is None or best.cues.doubtful)):  # a bag at the border is re-centred on first
                 second, again = self._second_look(best, rng, memory)
                 if again is not None:
-                    looks += 1
+                    looks, extra = looks + 1, 1
                     perceive_s += again["perception_s"]
                     if second["kept"] == "second":
                         view, labels, cands, best = again["view"], again["labels"], again["cands"], again["best"]
             if best is not None:  # the grasp point where there is one (also with its lug cut by the border)
                 estimate = best.point[:2] if best.point is not None else best.centre
-            if best is None or looks >= 2 + c.max_pushes:
+            if best is None or looks - extra >= 2 + c.max_pushes:
                 break
             if not centred and touches_border(best.target.mask, c.border_px):
                 centred, q = True, self.planner.look(np.array([*estimate, 0.0]), c.centre_distance, np.pi / 2, 0.0)
