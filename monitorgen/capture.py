@@ -53,6 +53,14 @@ def pose_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng([seed, index])
 
 
+def screen_crop(image: np.ndarray, texture_size: tuple[int, int]) -> np.ndarray:
+    """Centre-crop a square source texture to the screen's 16:9 texture (height, width): no stretching."""
+    th, tw = texture_size
+    h, w = image.shape[:2]
+    y, x = (h - th) // 2, (w - tw) // 2
+    return np.ascontiguousarray(image[y: y + th, x: x + tw])
+
+
 # --- the per-pose renderer ----------------------------------------------------------------------------
 
 
@@ -156,11 +164,7 @@ class PoseRenderer:
         self.renderer.close()
 
     def _screen_texture(self, image: np.ndarray) -> np.ndarray:
-        """Centre-crop a square source texture to the screen's 16:9 texture (no stretching)."""
-        th, tw = self.cfg.scene.texture_size
-        h, w = image.shape[:2]
-        y, x = (h - th) // 2, (w - tw) // 2
-        return np.ascontiguousarray(image[y: y + th, x: x + tw])
+        return screen_crop(image, self.cfg.scene.texture_size)
 
     def render(self, index: int) -> PoseResult:
         """All three stages of one pose in the calling thread."""

@@ -244,6 +244,28 @@ def preview(dataset_dir, out, images, split):
     click.echo(str(write_preview(dataset_dir, out, images, split)))
 
 
+# objects (monitorgen.object_report): an object set checked, described and drawn before a capture
+@main.command()
+@click.argument("objects_file", metavar="FILE")
+@click.option("--sheet", type=click.Path(path_type=Path), default=None,
+              help="Also render each model on the monitor into this PNG: frames, exact classes and parts.")
+@click.option("--size", type=int, default=240, show_default=True, help="The sheet's render size in pixels.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the sheet's textured frame.")
+def objects(objects_file, sheet, size, seed):
+    """Check the object-set FILE (a path, or a name of scenes/objects/) and print its taxonomy, models, rest
+    poses and sizes."""
+    from .object_report import SheetConfig, describe, view_line, write_sheet
+    from .scene.objectset import load_object_set
+
+    cfg = SheetConfig(size=size, seed=seed)
+    loaded = load_object_set(objects_file)
+    click.echo("\n".join(describe(loaded)))
+    if sheet is not None:
+        views = write_sheet(loaded, sheet, cfg)
+        click.echo(f"{sheet}: {len(views)} models")
+        click.echo("\n".join(view_line(v) for v in views))
+
+
 @main.command()
 @click.option("--checkpoint", default=None, type=click.Path(path_type=Path), help="EfficientPPS checkpoint (.pt).")
 @click.option("--onnx", "onnx_file", default=None, type=click.Path(path_type=Path),

@@ -148,12 +148,20 @@ def instance_colours(n: int) -> np.ndarray:
     return rgb
 
 
+def id_colours(fixed: np.ndarray, n: int) -> np.ndarray:
+    """Colours of ids 0..n: the ``fixed`` table's, then a golden-ratio hue per larger id (as instances have)."""
+    if n < len(fixed):
+        return fixed
+    return np.concatenate([fixed, instance_colours(n)[len(fixed):]])
+
+
 def colourise(labels: LabelMap, channel: str = "semantic") -> np.ndarray:
-    """An RGB picture of one channel ("semantic", "instance" or "part")."""
+    """An RGB picture of one channel ("semantic", "instance" or "part"); a class or part id beyond the fixed
+    colours gets its own hue (:func:`id_colours`)."""
     if channel == "semantic":
-        return SEMANTIC_COLOURS[np.clip(labels.semantic, 0, len(SEMANTIC_COLOURS) - 1)]
+        return id_colours(SEMANTIC_COLOURS, int(labels.semantic.max()))[labels.semantic]
     if channel == "part":
-        return PART_COLOURS[np.clip(labels.part, 0, len(PART_COLOURS) - 1)]
+        return id_colours(PART_COLOURS, int(labels.part.max()))[labels.part]
     if channel == "instance":
         return instance_colours(int(labels.instance.max()))[labels.instance]
     raise ValueError(f"channel must be semantic, instance or part, got {channel!r}")

@@ -41,3 +41,15 @@ def contact_sheet(
         cv2.putText(sheet, title[:40], (x + 4, y + title_height - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                     (235, 235, 235), 1, cv2.LINE_AA)
     return sheet
+
+
+def legend_tile(entries: Sequence[tuple[str, Sequence[int]]], tile: int = 240) -> np.ndarray:
+    """A tile listing ``(name, RGB colour)`` entries, one swatch and name a line (as many as fit)."""
+    out = np.full((tile, tile, 3), 32, np.uint8)
+    line = max(14, tile // 10)
+    for i, (name, colour) in enumerate(entries[: max(1, (tile - 4) // line)]):
+        y = 4 + i * line
+        out[y + 2: y + line - 2, 6: 6 + line - 4] = np.asarray(colour, np.uint8)
+        cv2.putText(out, name[:28], (line + 8, y + line - 4), cv2.FONT_HERSHEY_SIMPLEX, line / 40, (235, 235, 235), 1,
+                    cv2.LINE_AA)
+    return out

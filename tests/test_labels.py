@@ -56,3 +56,14 @@ def test_overlay_changes_only_labelled_pixels():
     assert (out[8:12, 8:12] != image[8:12, 8:12]).any(axis=-1).all()
     colours = L.instance_colours(6)
     assert len({tuple(c) for c in colours}) == 7
+
+
+def test_every_class_and_part_id_has_its_own_overlay_colour():
+    """Ids beyond the fixed colour tables (a taxonomy of many parts) get colours of their own, not the last one."""
+    ids = np.arange(12, dtype=np.uint8).reshape(3, 4)
+    for channel in ("semantic", "part"):
+        lm = L.LabelMap(ids if channel == "semantic" else np.zeros_like(ids), np.zeros_like(ids),
+                        ids if channel == "part" else np.zeros_like(ids))
+        colours = L.colourise(lm, channel).reshape(-1, 3)
+        assert len({tuple(c) for c in colours}) == 12, channel
+    np.testing.assert_array_equal(L.id_colours(L.PART_COLOURS, 2), L.PART_COLOURS)  # the fixed ones kept

@@ -70,10 +70,8 @@ def background_class(taxonomy: Taxonomy) -> int:
 
 def class_colour(cid: int) -> list[int]:
     """A class's overlay colour: the paper's where :data:`monitorgen.labels.SEMANTIC_COLOURS` has one, else
-    a fixed golden-ratio hue."""
-    if cid < len(L.SEMANTIC_COLOURS):
-        return [int(c) for c in L.SEMANTIC_COLOURS[cid]]
-    return [int(c) for c in L.instance_colours(cid)[cid]]
+    a fixed golden-ratio hue (:func:`monitorgen.labels.id_colours`, as the overlays draw it)."""
+    return [int(c) for c in L.id_colours(L.SEMANTIC_COLOURS, cid)[cid]]
 
 
 def panoptic_parts_table(taxonomy: Taxonomy) -> dict[str, Any]:
