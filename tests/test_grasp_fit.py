@@ -171,3 +171,67 @@ def test_failure_memory_excludes_the_failed_pinch_and_moves_a_slipped_one_furthe
     # a push goes away from what blocks the pads, pressed on the bag's first chamber
     press, direction = F.push_plan(np.array([-0.09, 0.05]), axis, np.array([[-0.09, 0.10], [-0.08, 0.10]]))
     assert direction[1] < -0.9 and press[0] == pytest.approx(-0.09 + F.FitConfig().push_in)
+
+
+BOTTLE_ON_LUG = (-0.056, 0.05, np.pi / 2, True, 0.025)
+"""The bottle dropped across the bag's lug end (its length across the bag): both pads' footprints lie on it."""
+
+
+def test_a_pinch_whose_fingers_come_down_well_onto_another_object_is_hopeless_and_pushed_first(beside):
+    """The bottle lies across the lug: no candidate fits and even the least blocked one has a finger with more
+    than 40 % of its footprint on the bottle (hopeless); the trial pushes the bag before trying that pinch."""
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.perceive import OraclePerception
+    from monitorgen.grasp.trial import PickRunner, TrialConfig
+
+    scene, renderer, _ = beside
+    poses = [BagPose(*BOTTLE_ON_LUG), BagPose(0.0, 0.05, 0.0, True)]
+    runner = PickRunner(scene, renderer, OraclePerception(scene.taxonomy), RealismConfig(enabled=False),
+                        TrialConfig(max_trials=1))
+    view = _first_look(scene, renderer, poses, runner)
+    bag = runner._candidates(view, view.ground_truth, np.random.default_rng(1))[0]
+    assert not bag.fits and bag.verdict.share >= runner.cfg.fit.hopeless_share and runner._hopeless(bag)
+    first = runner.run_scene(poses, np.random.default_rng(2), max_picks=1)[0][0]["trial_log"][0]
+    assert first["fit"]["hopeless"] and first["pushes"][0]["pushed"], first
+
+
+def test_a_rigid_objects_pixels_take_its_top_where_the_sensor_sees_through_its_edge():
+    """A clear pouch (one rigid body) beside the lug: where the sensor returns nothing near its edge, its local
+    returns say nothing of its height; taken as a rigid object, its pixels there take its top (the syringe's and
+    the film's returns elsewhere) and the straight pinch's finger over its edge is blocked."""
+    from monitorgen.grasp import fit as F
+    from monitorgen.grasp.bag import BagPose
+    from monitorgen.grasp.clutter import object_models
+    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
+    from monitorgen.grasp.trial import PickRunner
+    from monitorgen.render import CameraRenderer
+
+    bags, others = object_models("transfusion_bag")
+    a = next(b for b in bags if b.name == "transfusion_bag")
+    pouch = next(o for o in others if o.name == "medical_bag_pouch")
+    scene = build_grasp_scene(GraspSceneConfig(image_size=240, surface="wood"), objects=(pouch, a))
+    renderer = CameraRenderer(scene.model, 240, 240)
+    try:
+        runner = PickRunner(scene, renderer, None, RealismConfig(enabled=False))
+        view = _first_look(scene, renderer, [BagPose(-0.121, 0.12, 0.0, True), BagPose(0.0, 0.05, 0.0, True)], runner)
+        bag = next(c for c in runner._candidates(view, view.ground_truth, np.random.default_rng(1))
+                   if c.point is not None)
+    finally:
+        renderer.close()
+    lug_under = bag.point[2] - runner.motion.fingertip_clearance - bag.support_z
+    straight = F.Pinch(bag.point, bag.result.closing)
+    truth = view.ground_truth.instance
+    depth = view.sensor_depth.copy()
+    hm = F.height_map(depth, truth, view.K, view.world_T_camera, np.zeros(3))
+    pouch_id = 1
+    near = np.abs(hm.xy - bag.point[:2]).max(axis=1) < 0.085
+    assert np.quantile(hm.h[(hm.instance == pouch_id) & hm.valid], 0.9) > lug_under + 0.01  # its top, seen
+    # the sensor sees through the pouch's film near the lug (no returns there)
+    rows, cols = np.mgrid[0:depth.shape[0]:2, 0:depth.shape[1]:2]
+    hidden = near & (hm.instance == pouch_id)
+    depth[rows.ravel()[hidden], cols.ravel()[hidden]] = 0.0
+    verdicts = [F.check(straight, F.height_map(depth, truth, view.K, view.world_T_camera, np.zeros(3), 2, rigid),
+                        bag.target.instance, lug_under) for rigid in (frozenset(), frozenset({pouch_id}))]
+    assert verdicts[0].fits
+    assert not verdicts[1].fits and verdicts[1].reason == "pad on another object" and verdicts[1].high[0] + \
+        verdicts[1].high[1] > 10

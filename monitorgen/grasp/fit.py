@@ -11,7 +11,11 @@ to a world point ``X``; its height in the support frame of the target is ``h = X
 (:func:`.perceive.ray_to_height`) with ``h = 0``. The sensor sees through the clear bags (it returns the surface
 behind or nothing), so a pixel the perception gives to another object is also given that object's local
 height: the ``fill_quantile`` quantile of the heights of that object's returns within ``fill_radius`` of the
-region looked at (an object seen only through has no such returns and keeps its depth's height).
+region looked at (an object seen only through has no such returns and keeps its depth's height). A rigid
+object (``rigid``: any class but the target's, a bottle or another medical bag, one stiff body whose edges
+stand as high as its middle) is given its top instead: the ``rigid_quantile`` quantile of all its returns
+in the map looked at; near its edge a clear pouch returns the table behind it, but a pad coming down there
+lands on it.
 
 The pinch frame. A pinch at ``g`` (the fingertips' point, world) closing along the unit horizontal ``n`` with
 ``a = (n_y, -n_x)`` along the bag: a point's coordinates are ``u = (X - g) . n`` (across, the closing
@@ -49,8 +53,12 @@ at what height), a disc of ``landing_radius`` about that pad's centre at that he
 map of the later trials' checks (seen by touch where the sensor saw through), so the next pinch turns,
 moves in or shifts sideways (``shifts``, along the closing direction) away from it.
 
-No fit for any bag: the least blocked candidate is tried; where such a pinch has failed in the pick (the
-check was right), the next trial pushes first: :func:`push_plan` picks the bag whose best candidate is least blocked and a slide of
+No fit for any bag: the least blocked candidate is tried (the check errs on the safe side: about half of
+such pinches held on the tuning seeds). It is *hopeless* (:meth:`Verdict.hopeless`) where even that one has a
+finger with ``hopeless_share`` of its footprint too high (the lug lies under another object, or hangs off the
+pile with the bag's fold where the pads come down): a bag whose pinch is not hopeless is taken first, and a
+hopeless one is pushed before its pinch is tried; where a tried pinch that did not fit has failed in the pick
+(the check was right), the next trial may push first too: :func:`push_plan` gives a slide of
 ``push_distance`` along ``d = (g - c_b) / |g - c_b|`` (``c_b`` the centroid of the blocking points: away from
 what blocks the pads; never outwards from the work area's centre ``t``: ``d <- d - (d . t) t`` where
 ``d . t < 0``), pressed on the bag at ``push_in`` from its lug end along its axis.
@@ -98,6 +106,8 @@ class FitConfig:
     stride: int = 2
     fill_radius: float = 0.012
     fill_quantile: float = 0.75
+    rigid_quantile: float = 0.9
+    """A rigid object's pixels take this quantile of all its returns (its top, see the module docstring)."""
     own_reach: float = 0.027
     """How far in from the bag's far end the fingers may reach along its axis: the first chamber (18 mm tall,
     clear, so the sensor mostly sees through it) starts 28-30 mm in (lug 20-22 mm, rim strip 8 mm), m."""
@@ -109,6 +119,10 @@ class FitConfig:
     landing_radius: float = 0.008
     """A pad that landed above the lug marks a disc of this radius at its height as blocked for the pick's
     later trials, m."""
+    hopeless_share: float = 0.4
+    """A pinch none of whose candidates fits is hopeless where even the least blocked one has a finger with this
+    share of its footprint too high (on the tuning seeds such pinches, 45-100 % blocked, all failed; those tried
+    at up to 41 % held about half the time)."""
     exclude_distance: float = 0.005
     exclude_turn_deg: float = 8.0
     push_distance: float = 0.03
@@ -119,22 +133,24 @@ class FitConfig:
 @dataclass
 class HeightMap:
     """The view's points in the world (N x 3), their heights above the target's support plane, their
-    perceived instance ids (0: none) and whether the sensor returned them."""
+    perceived instance ids (0: none), whether the sensor returned them, and the instance ids of rigid objects."""
 
     xy: np.ndarray
     h: np.ndarray
     instance: np.ndarray
     valid: np.ndarray
+    rigid: frozenset[int] = frozenset()
 
     def near(self, point: np.ndarray, radius: float) -> "HeightMap":
         """The points within ``radius`` (x, y) of ``point``: what one bag's checks look at."""
         keep = np.abs(self.xy - np.asarray(point, float)[:2]).max(axis=1) <= radius
-        return HeightMap(self.xy[keep], self.h[keep], self.instance[keep], self.valid[keep])
+        return HeightMap(self.xy[keep], self.h[keep], self.instance[keep], self.valid[keep], self.rigid)
 
 
 def height_map(depth: np.ndarray, instance: np.ndarray, K: np.ndarray, T: np.ndarray, plane: np.ndarray,
-               stride: int = 2) -> HeightMap:
-    """Back-project every ``stride``-th pixel (see the module docstring)."""
+               stride: int = 2, rigid: frozenset[int] = frozenset()) -> HeightMap:
+    """Back-project every ``stride``-th pixel (see the module docstring); ``rigid``: the instance ids of rigid
+    objects (any class but the target's)."""
     rows, cols = np.mgrid[0:depth.shape[0]:stride, 0:depth.shape[1]:stride]
     px = np.stack([cols.ravel(), rows.ravel()], axis=1).astype(float)
     valid = depth[rows.ravel(), cols.ravel()] > 0
@@ -143,7 +159,8 @@ def height_map(depth: np.ndarray, instance: np.ndarray, K: np.ndarray, T: np.nda
     world[~valid] = ray_to_height(px[~valid], K, T, float(plane[2])) if (~valid).any() else world[~valid]
     support = plane[0] * world[:, 0] + plane[1] * world[:, 1] + plane[2]
     h = np.where(valid, world[:, 2] - support, 0.0)
-    return HeightMap(world[:, :2], h, instance[rows.ravel(), cols.ravel()].astype(np.int64), valid)
+    return HeightMap(world[:, :2], h, instance[rows.ravel(), cols.ravel()].astype(np.int64), valid,
+                     frozenset(int(i) for i in rigid))
 
 
 @dataclass(frozen=True)
@@ -175,6 +192,12 @@ class Verdict:
     reason: str | None = None
     blocking: np.ndarray | None = None
     """The points (N x 2, world) that block it."""
+    share: float = 0.0
+    """The largest share, over the two fingers, of a footprint's points that lie too high."""
+
+    def hopeless(self, cfg: "FitConfig") -> bool:
+        """Whether a finger would come down well onto what blocks it (``hopeless_share`` of its footprint)."""
+        return not self.fits and self.share >= cfg.hopeless_share
 
 
 def _rotate(v: np.ndarray, angle: float) -> np.ndarray:
@@ -195,7 +218,7 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
     inner = cfg.lug_half_width - cfg.margin
     outer = cfg.opening / 2 + cfg.pad + cfg.finger + cfg.margin
     along = cfg.pad_half_width + cfg.margin
-    high, blocking, own_blocked = [], [], []
+    high, blocking, own_blocked, share = [], [], [], 0.0
     for side in (-1.0, 1.0):
         us = side * u
         core = near & (us >= inner) & (us <= outer) & (np.abs(v) <= along)
@@ -216,6 +239,7 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
             own_blocked.append(hm.xy[under & own])
         need = max(cfg.min_points, int(np.ceil(cfg.min_share * core.sum())))
         high.append(int(too.sum()) + on_own)
+        share = max(share, float(too.sum()) / max(int(core.sum()), 1))
         if too.sum() >= need:
             blocking.append(hm.xy[core][too])
     palm = near & (hm.instance != target_instance) & (np.abs(u) <= cfg.palm_half + cfg.margin) & (
@@ -231,18 +255,21 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
         reason = "descent hits the pile"
         blocking.append(hm.xy[palm][hm.h[palm] > lug_under + cfg.palm_height])
     pts = np.concatenate(blocking) if blocking else None
-    return Verdict(reason is None, (high[0], high[1], high[2]), reason, pts)
+    return Verdict(reason is None, (high[0], high[1], high[2]), reason, pts, share)
 
 
 def _filled(hm: HeightMap, core: np.ndarray, grown: np.ndarray, cfg: FitConfig) -> np.ndarray:
-    """Heights of the ``core`` points, each other object's pixels (those in ``grown``) raised to that object's
-    local height (the quantile of its returns in ``grown``): what a see-through return hides."""
+    """Heights of the ``core`` points, each other object's pixels raised to that object's local height (the
+    quantile of its returns in ``grown``), a rigid object's to its top (the quantile of all its returns in the
+    map): what a see-through return hides."""
     h = np.where(hm.valid[core], hm.h[core], 0.0)
     ids = hm.instance[core]
     for i in np.unique(ids[ids > 0]):
-        returns = hm.h[grown & hm.valid & (hm.instance == i)]
+        rigid = int(i) in hm.rigid
+        returns = hm.h[(hm.valid if rigid else grown & hm.valid) & (hm.instance == i)]
         if len(returns) >= 5:
-            h = np.where(ids == i, np.maximum(h, np.quantile(returns, cfg.fill_quantile)), h)
+            q = cfg.rigid_quantile if rigid else cfg.fill_quantile
+            h = np.where(ids == i, np.maximum(h, np.quantile(returns, q)), h)
     return h
 
 
@@ -297,7 +324,8 @@ class FailureMemory:
         xy = np.concatenate([hm.xy] + [c + disc for c, _ in self.landings])
         h = np.concatenate([hm.h] + [np.full(len(disc), z) for _, z in self.landings])
         extra = len(xy) - len(hm.xy)
-        return HeightMap(xy, h, np.r_[hm.instance, np.full(extra, -1)], np.r_[hm.valid, np.ones(extra, bool)])
+        return HeightMap(xy, h, np.r_[hm.instance, np.full(extra, -1)], np.r_[hm.valid, np.ones(extra, bool)],
+                         hm.rigid)
 
     def excluded(self, pinch: Pinch, cfg: FitConfig = FitConfig()) -> bool:
         for f in self.failed:
@@ -325,7 +353,8 @@ def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightM
            lug_under: float, memory: FailureMemory, cfg: FitConfig = FitConfig(), base_inset: float = 0.0
            ) -> tuple[Pinch | None, Verdict, int, Pinch]:
     """The bag's first candidate that fits and was not excluded (or None), the verdict of the one returned
-    (the straight one's where none fits), how many were checked, and the least blocked candidate."""
+    (where none fits: the least blocked one's, with the straight one's reason), how many were checked, and the
+    least blocked candidate."""
     first = memory.first_inset(point, cfg)
     reach = cfg.palm_half + cfg.margin + cfg.fill_radius + max(cfg.insets) + max(map(abs, cfg.shifts)) + 0.03
     hm = memory.with_landings(hm.near(point, reach), cfg)
@@ -342,7 +371,9 @@ def choose(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, hm: HeightM
         if best is None or score < best[0]:
             best, best_v = (score, p), v
     fallback = best[1] if best else Pinch(np.asarray(point, float), np.asarray(closing, float))
-    return None, straight_v or Verdict(False, (0, 0, 0), "every pinch excluded"), tried, fallback
+    if straight_v is None:
+        return None, Verdict(False, (0, 0, 0), "every pinch excluded"), tried, fallback
+    return None, Verdict(False, best_v.high, straight_v.reason, best_v.blocking, best_v.share), tried, fallback
 
 
 def push_plan(point: np.ndarray, axis: np.ndarray, blocking: np.ndarray | None, cfg: FitConfig = FitConfig(),

@@ -24,8 +24,11 @@ trusted, not whole, or no grasp point from a seen bag) and the perception has a 
 flange camera looks at it once more from another view (``second_distance`` from its centroid at
 ``second_elevation_deg``, from across its axis) and the second view's candidate of the same bag replaces it
 where it is more trusted (:func:`.candidate.second_choice`). Where no
-bag's pinch fits, the least blocked pinch is tried; once such a pinch has failed in the pick, the next trial
-first pushes the bag away from what blocks it (:func:`.fit.push_plan`, :func:`.pinch.push`) and looks again.
+bag's pinch fits, the least blocked pinch is tried; a bag whose least blocked pinch is hopeless (a finger
+well onto another object: :meth:`.fit.Verdict.hopeless`) comes after every other bag of the same trust, and is
+pushed once (``hopeless_pushes``) before its pinch is tried; once a pinch that did not fit has failed in the
+pick, the next trial may also push first (``max_pushes``): the bag slides away from what blocks it
+(:func:`.fit.push_plan`, :func:`.pinch.push`) and the camera looks again.
 Where the chosen bag touches the image border the camera re-centres on it once within the trial. No target,
 no seal, a seal not at an end, or a lug cut by the image border are clear results of the trial (and a
 retry). (4) The pinch runs in the physics under force control (:func:`.pinch.pinch`: the descent stops on
@@ -129,6 +132,10 @@ class TrialConfig:
     """Pushes per trial where no pinch fits (each then re-perceives). 0 by default: on seeds 101 and 102 the
     pushes, made on piles 5-7 cm high, slid bags under others or to the image border ("no bag seen", "lug at
     the image border" after them) more often than they freed a lug."""
+    hopeless_pushes: int = 1
+    """Pushes per trial of a bag whose pinch is hopeless (:meth:`.fit.Verdict.hopeless`: even its least blocked
+    candidate comes down well onto another object), before its pinch is tried: on the tuning seeds such a pinch
+    never held, and the bag stayed where it was for every later trial."""
     push_first: bool = False
     """Push as soon as no pinch fits (False: only once the least blocked pinch, tried instead, has failed; on
     seed 101's scenes pushing first slid bags to the image border and lost a scene's two bags)."""
@@ -200,7 +207,9 @@ class PickRunner:
         memory = F.FailureMemory() if memory is None else memory
         table = support_plane(np.zeros(depth.shape, bool), labels, depth, view.K, view.world_T_camera,
                               self.stuff_ids, rng)
-        hm = F.height_map(depth, labels.instance, view.K, view.world_T_camera, table, c.fit.stride)
+        things = (labels.instance > 0) & (labels.semantic != self.class_id)
+        rigid = frozenset(int(i) for i in np.unique(labels.instance[things]))
+        hm = F.height_map(depth, labels.instance, view.K, view.world_T_camera, table, c.fit.stride, rigid)
         out = []
         for t in target_masks(labels, self.class_id, self.part_id):
             result, point = locate(t, labels, view, depth, self.stuff_ids, c, self.motion.fingertip_clearance, rng)
@@ -227,7 +236,13 @@ class PickRunner:
                     cand.result = G.NoGrasp(LUG_AT_BORDER)
             out.append(cand)
         out.sort(key=Candidate.key)
+        # a hopeless pinch after any other of the same trust (stable: the ranking's order within each)
+        out.sort(key=lambda k: (not isinstance(k.result, G.GraspPoint), not (k.cues is not None and k.cues.trusted),
+                                self._hopeless(k)))
         return out
+
+    def _hopeless(self, cand: Candidate) -> bool:
+        return cand.verdict is not None and cand.pinch is None and cand.verdict.hopeless(self.cfg.fit)
 
     # --- a scene -----------------------------------------------------------------------------------------
     def run_scene(self, poses: Sequence[BagPose | None], rng: np.random.Generator,
@@ -331,20 +346,30 @@ class PickRunner:
                         view, labels, cands, best = again["view"], again["labels"], again["cands"], again["best"]
             if best is not None:  # the grasp point where there is one (also with its lug cut by the border)
                 estimate = best.point[:2] if best.point is not None else best.centre
-            if best is None or looks - extra >= 2 + c.max_pushes:
+            if best is None or looks - extra >= 2 + max(c.max_pushes, c.hopeless_pushes):
                 break
             if not centred and touches_border(best.target.mask, c.border_px):
                 centred, q = True, self.planner.look(np.array([*estimate, 0.0]), c.centre_distance, np.pi / 2, 0.0)
                 if q is None:
                     break
                 continue
-            if (best.fits or not isinstance(best.result, G.GraspPoint) or len(pushes) >= c.max_pushes
-                    or (not c.push_first and memory.unfit_failures == 0)):
+            if not self._should_push(best, memory, len(pushes)):
                 break
             pushes.append(self._push(best))
             q = q_look
         return {"view": view, "labels": labels, "cands": cands, "best": best, "looks": looks,
                 "perception_s": perceive_s, "pushes": pushes, "estimate": estimate, "second_look": second}
+
+    def _should_push(self, best: Candidate, memory: F.FailureMemory, pushed: int) -> bool:
+        """Whether to push ``best`` before its pinch: none of its pinches fits, within the trial's pushes, and
+        it is hopeless, or pushes come first, or such a pinch has failed in the pick."""
+        c = self.cfg
+        if best.fits or not isinstance(best.result, G.GraspPoint):
+            return False
+        hopeless = self._hopeless(best)
+        if pushed >= max(c.max_pushes, c.hopeless_pushes if hopeless else 0):
+            return False
+        return hopeless or c.push_first or memory.unfit_failures > 0
 
     def _second_pose(self, best: Candidate) -> np.ndarray | None:
         """The second look's joint angles: the camera ``second_distance`` from the bag's centroid at
@@ -424,6 +449,8 @@ class PickRunner:
                                                     - (lug_before[2] - LUG_HALF_THICKNESS))),
                       yaw_deg=float(np.rad2deg(result.yaw)), blocked=best.blocked, whole=best.whole,
                       fit=best.choice())
+        if best.verdict is not None:
+            record["fit"].update(blocked_share=best.verdict.share, hopeless=self._hopeless(best))
         got = P.pinch(self.planner, self.executor, point, chosen.closing, best.support_z, self.motion, c.pinch, step)
         if got is None:
             record["outcome"] = UNREACHABLE
