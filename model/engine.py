@@ -4,7 +4,7 @@ Owns the run folder and the loop. ``train(dataset, out, config, resume)`` (what 
 
     check inputs (dataset, config, run folder, checkpoint) -> nothing written on an error
     for epoch:  train_one_epoch (AdamW, warm-up + cosine, AMP on CUDA, DDP under torchrun)
-                evaluate on the val split (PartPQ, PQ, IoU per class and part, instances matched)
+                validate on the val split (model.evaluation: ValScores through inference_on_dataset)
                 RUN/checkpoint_best.pt when the best metric improved; RUN/checkpoint_last.pt (full state)
 
 Run folder ``RUN/``: ``config.toml`` (the resolved config), ``checkpoint_last.pt`` (network, optimizer,
@@ -42,37 +42,21 @@ import torch
 from torch.utils.data import DataLoader
 
 from monitorgen.errors import MonitorgenError
-from monitorgen.labels import LabelMap
-from monitorgen.taxonomy import VOID, Taxonomy
+from monitorgen.taxonomy import Taxonomy
 from monitorgen.io import atomic_write_bytes, read_json, write_json
 
 from .data import EpochSampler, EvalSet, TrainSet, collate, dataset_taxonomy, items, prefetched, read_meta
 from .efficientpps import EfficientPPS
 from .ema import WeightEMA
+from .evaluation.inference import inference_on_dataset
+from .evaluation.val_scores import ValScores, val_keys
 from .export import checkpoint as ckpt
 from .losses import PartLoss
-from .partpq import PartPQ
-from .targets import to_label_map
 from .train_config import TrainConfig, config_from_dict, load_config
 
 LOSS_NAMES = ("loss_semantic", "loss_part", "loss_objectness", "loss_rpn_box_reg", "loss_classifier",
               "loss_box_reg", "loss_mask")
 STATE_KIND = "train-state"
-
-
-def part_names(taxonomy: Taxonomy) -> dict[int, str]:
-    """Part id -> the name in val score keys (``iou_<name>``): the short name (``seal``) where no other class
-    has a part of that name, else the full ``<class>_<part>``."""
-    short = {p: taxonomy.part_name(p) for p in range(1, taxonomy.num_parts)}
-    clash = {n for n in short.values() if list(short.values()).count(n) > 1}
-    return {p: (taxonomy.part_classes[p] if n in clash else n) for p, n in short.items()}
-
-
-def val_keys(taxonomy: Taxonomy) -> tuple[str, ...]:
-    """The val score names of a run on ``taxonomy``'s classes and parts."""
-    classes = taxonomy.semantic_classes[1:]
-    return ("PartPQ", "PQ", "mIoU", *(f"iou_{n}" for n in classes), *(f"iou_{n}" for n in part_names(taxonomy).values()),
-            "part_mIoU", "instances_recall", "instances_precision", *(f"PartPQ_{n}" for n in classes))
 
 
 def log_columns(taxonomy: Taxonomy) -> tuple[str, ...]:
@@ -297,102 +281,6 @@ def _worker_init(worker_id: int) -> None:
     random.seed(seed)
 
 
-# --- validation -----------------------------------------------------------------------------------------
-
-
-class Scores:
-    """Accumulates IoU per class and part, instance matches at IoU > 0.5, and PartPQ / PQ where available."""
-
-    def __init__(self, taxonomy: Taxonomy) -> None:
-        self.taxonomy = taxonomy
-        n, m = taxonomy.num_semantic, taxonomy.num_parts
-        self.semantic = np.zeros((n, n), np.int64)  # [gt, pred]
-        self.part = np.zeros((m, m), np.int64)
-        self.gt_instances = self.pred_instances = self.matched = 0
-        self.partpq = PartPQ(taxonomy)
-
-    def add(self, pred: LabelMap, gt: LabelMap) -> None:
-        valid = gt.semantic != VOID
-        n, m = self.semantic.shape[0], self.part.shape[0]
-        g, p = gt.semantic[valid].astype(np.int64), np.clip(pred.semantic[valid].astype(np.int64), 0, n - 1)
-        self.semantic += np.bincount(g * n + p, minlength=n * n).reshape(n, n)
-        g, p = np.clip(gt.part[valid].astype(np.int64), 0, m - 1), np.clip(pred.part[valid].astype(np.int64), 0, m - 1)
-        self.part += np.bincount(g * m + p, minlength=m * m).reshape(m, m)
-        things = self.taxonomy.thing_ids
-        gts = [(gt.instance == i) & (gt.semantic == c) for i, c in _instances(gt, things)]
-        preds = [(pred.instance == i) & (pred.semantic == c) for i, c in _instances(pred, things)]
-        classes_gt, classes_pred = [c for _, c in _instances(gt, things)], [c for _, c in _instances(pred, things)]
-        self.gt_instances += len(gts)
-        self.pred_instances += len(preds)
-        used = set()
-        for mg, cg in zip(gts, classes_gt):
-            for j, (mp, cp) in enumerate(zip(preds, classes_pred)):
-                if j in used or cp != cg:
-                    continue
-                inter = np.count_nonzero(mg & mp)
-                if inter and inter / np.count_nonzero(mg | mp) > 0.5:  # IoU > 0.5 matches are unique
-                    used.add(j)
-                    self.matched += 1
-                    break
-        self.partpq.add(pred, gt)
-
-    def result(self) -> dict[str, float | None]:
-        def iou(conf, k):
-            union = conf[k, :].sum() + conf[:, k].sum() - conf[k, k]
-            return None if union == 0 else float(100 * conf[k, k] / union)
-
-        out: dict[str, float | None] = {}
-        classes = self.taxonomy.semantic_classes[1:]
-        ious = [iou(self.semantic, k) for k in range(1, len(classes) + 1)]
-        for name, v in zip(classes, ious):
-            out[f"iou_{name}"] = v
-        present = [v for v in ious if v is not None]
-        out["mIoU"] = float(np.mean(present)) if present else None
-        names = part_names(self.taxonomy)
-        part_ious = [iou(self.part, k) for k in names]
-        for name, v in zip(names.values(), part_ious):
-            out[f"iou_{name}"] = v
-        present = [v for v in part_ious if v is not None]
-        out["part_mIoU"] = float(np.mean(present)) if present else None
-        out["instances_recall"] = 100 * self.matched / self.gt_instances if self.gt_instances else None
-        out["instances_precision"] = 100 * self.matched / self.pred_instances if self.pred_instances else None
-        r = self.partpq.result()
-        out["PartPQ"], out["PQ"] = r["PartPQ"].get("total"), r["PQ"].get("total")
-        for name in classes:
-            out[f"PartPQ_{name}"] = r["PartPQ"].get(name)
-        return out
-
-
-def _instances(m: LabelMap, thing_ids: tuple[int, ...]) -> list[tuple[int, int]]:
-    """(instance id, class) of each thing instance in a label map."""
-    out = []
-    for i in np.unique(m.instance[m.instance > 0]):
-        cls = np.bincount(m.semantic[m.instance == i].astype(np.int64)).argmax()
-        if int(cls) in thing_ids:
-            out.append((int(i), int(cls)))
-    return out
-
-
-@torch.no_grad()
-def evaluate(net: torch.nn.Module, evalset: EvalSet, device: torch.device, fusion: str = "M_P",
-             max_images: int | None = None, progress: bool = False) -> dict[str, float | None]:
-    """Scores of ``net`` (eval mode during the call) on an :class:`~model.data.EvalSet` (``net.taxonomy``'s classes)."""
-    from tqdm import tqdm
-
-    was_training = net.training
-    net.eval()
-    scores = Scores(net.taxonomy)
-    n = len(evalset) if max_images is None else min(max_images, len(evalset))
-    try:
-        for i in tqdm(range(n), desc="val", unit="img", file=sys.stderr, disable=not progress, leave=False):
-            image, gt = evalset[i]
-            (output,) = net([image.to(device)], fusion=fusion)
-            scores.add(to_label_map({k: v.cpu() for k, v in output.items()}), gt)
-    finally:
-        net.train(was_training)
-    return scores.result()
-
-
 # --- logging --------------------------------------------------------------------------------------------
 
 
@@ -613,7 +501,8 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
             saved = rng_state()  # validation must not move the training's random streams
             t0 = time.perf_counter()
             with averaged():
-                scores = evaluate(net, valset, device, config.val_fusion, config.val_max_images, progress) if len(valset) else {}
+                scores = inference_on_dataset(net, valset, ValScores(net.taxonomy), device, config.val_fusion,
+                                              config.val_max_images, progress) if len(valset) else {}
             set_rng_state(saved)
             state.last_val = scores
             log.row(kind="val", epoch=state.epoch + 1, step=state.step,
@@ -683,7 +572,7 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
 def _metric(scores: dict, name: str) -> float | None:
     v = scores.get(name)
     if v is None and name != "mIoU":
-        v = scores.get("mIoU")  # PartPQ missing (metric module absent or no class present): fall back
+        v = scores.get("mIoU")  # PartPQ missing (no class present): fall back
     return v
 
 

@@ -282,7 +282,7 @@ def predict(checkpoint, onnx_file, fusion, out, no_overlays, images):
     click.echo(f"{out}: {len(predict_images(config))} label maps")
 
 
-# evaluate (model.evaluate)
+# evaluate (monitorgen.evaluate)
 @main.command()
 @click.option("--testset", required=True, type=click.Path(path_type=Path),
               help="A test set (dataset folder) or a root of test sets (testsets.json, D1..D4).")
@@ -301,7 +301,7 @@ def predict(checkpoint, onnx_file, fusion, out, no_overlays, images):
               help="Also score with the Panoptic Parts toolkit itself (official.md: ours / toolkit per class).")
 def evaluate(testset, out, predictions, checkpoint, sets, fusions, pictures, batch_size, official):
     """PartPQ and PQ of predictions (or a checkpoint's fusion variants) on test sets, as the paper's Table 1."""
-    from model.evaluate import EvaluateConfig, evaluate as run_evaluate
+    from .evaluate import EvaluateConfig, evaluate as run_evaluate
 
     def names(text):
         return tuple(n.strip() for n in text.split(",") if n.strip()) if text else None
@@ -315,7 +315,7 @@ def evaluate(testset, out, predictions, checkpoint, sets, fusions, pictures, bat
         click.echo((out / "official.md").read_text())
 
 
-# seeds (model.seed_table)
+# seeds (model.evaluation.seed_table)
 @main.command()
 @click.argument("evals", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--testset", "testset", default=Path("out/testsets"), show_default=True, type=click.Path(path_type=Path),
@@ -325,7 +325,7 @@ def evaluate(testset, out, predictions, checkpoint, sets, fusions, pictures, bat
 def seeds(evals, testset, markdown_out):
     """Several training seeds' D1-D4 scores (M_P, the paper's counting), seal IoU and unseen designs found, with
     each config's mean and range. EVALS are `monitorgen evaluate` folders; RUN_sN/eval folders group as RUN."""
-    from model.seed_table import seed_table
+    from model.evaluation.seed_table import seed_table
     from monitorgen.io import atomic_write_bytes
 
     _, table = seed_table(list(evals), testset)

@@ -9,7 +9,7 @@
 Owns only the orchestration; every stage is a call into the component's public function
 (:func:`monitorgen.capture.run_capture`, :func:`monitorgen.dataset.build_dataset`,
 :func:`monitorgen.quality.run_quality`, :func:`model.engine.train`, :func:`monitorgen.testsets.run_testsets`,
-:func:`model.evaluate.evaluate`), wrapped in a reusable step function here so later steps chain after them.
+:func:`monitorgen.evaluate.evaluate`), wrapped in a reusable step function here so later steps chain after them.
 Every stage resumes: re-running the demo redoes nothing that is complete (the training is reused while its
 config and dataset are unchanged, and trained anew when either changed). Same seed, same output on a CPU.
 ``make train`` (then ``make eval``) is the real run; see docs/demo.md for what this prints and writes.
@@ -138,8 +138,8 @@ def demo_testsets(out: Path, images: int = DEMO_TEST_IMAGES, size: int = DEMO_TE
 def demo_evaluate(testsets: Path, checkpoint: Path, out: Path, pictures: int = DEMO_PICTURES,
                   progress: bool = True) -> dict:
     """Every fusion variant of ``checkpoint`` on the test sets, PartPQ / PQ and the Figure-7 sheets
-    (:func:`model.evaluate.evaluate`; reuses its stored predictions of the same checkpoint)."""
-    from model.evaluate import EvaluateConfig, evaluate
+    (:func:`monitorgen.evaluate.evaluate`; reuses its stored predictions of the same checkpoint)."""
+    from .evaluate import EvaluateConfig, evaluate
 
     return evaluate(EvaluateConfig(testset=testsets, out=out, checkpoint=checkpoint, pictures=pictures,
                                    progress=progress))
@@ -177,7 +177,7 @@ def format_training(run: Path, scores: dict, config_path: Path) -> str:
 
 def format_results(results: dict, images: dict[str, int]) -> str:
     """Table 1's layout, compact: PartPQ per class and total, then PQ total, per test set and fusion variant."""
-    from model.evaluate import COLUMNS
+    from .evaluate import COLUMNS
 
     head = f"{'set (images)':<12} {'variant':<7} " + " ".join(f"{c:>15}" for c in COLUMNS) + f" {'PQ total':>9}"
     lines = ["PartPQ (Table 1's layout) on the demo's test sets, every fusion variant:", head]

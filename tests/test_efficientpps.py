@@ -187,7 +187,7 @@ def test_another_taxonomy_sizes_the_heads_trains_fuses_scores_and_survives_a_che
     """2 stuff classes, 3 thing classes, two of them with parts: the heads, detector, fusion, PartPQ and the
     checkpoint all follow the taxonomy, none of it the default set's."""
     from model.export import checkpoint
-    from model.partpq import PartPQ
+    from model.evaluation.partpq import PartPQ
     from model.targets import to_label_map
     from monitorgen.taxonomy import Taxonomy
 
@@ -224,8 +224,8 @@ def test_another_taxonomy_sizes_the_heads_trains_fuses_scores_and_survives_a_che
         for pid, parent in t.part_parent.items():  # M_C keeps a part only on its own class (the taxonomy's)
             assert np.all(consensus.semantic[consensus.part == pid] == parent)
         assert not np.any(consensus.part[np.isin(consensus.semantic, (1, 2, 4))])  # stuff and the swab: no parts
-        metric.add(pred, truth)
-    result = metric.result()["PartPQ"]
+        metric.process(pred, truth)
+    result = metric.summarize()["PartPQ"]
     assert list(result) == ["floor", "wall", "vial", "swab", "syringe", "total"] and result["total"] > 30
     path = tmp_path / "other.pt"
     checkpoint.save(path, net)

@@ -10,12 +10,12 @@ from click.testing import CliRunner
 
 from model import EfficientPPS
 from model.data import image_tensor
-from model.evaluate import EvaluateConfig, evaluate, with_paper_total
+from model.evaluation.partpq import PartPQ
 from model.export import checkpoint
-from model.partpq import PartPQ
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map, to_label_map
 from monitorgen.cli import main
+from monitorgen.evaluate import EvaluateConfig, evaluate, with_paper_total
 from monitorgen.io import read_image, write_image, write_json
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
@@ -134,8 +134,8 @@ def test_a_checkpoint_is_scored_for_every_fusion_from_one_pass_and_its_labels_re
     for label in sorted((root / "D1" / "labels").iterdir()):
         with torch.inference_mode():
             (o,) = net([image_tensor(read_image(root / "D1" / "images" / label.name))], fusion="M_P")
-        direct.add(to_label_map(o), LabelMap.read(label))
-    assert results["D1"]["M_P"] == with_paper_total(direct.result(), "D1", T)
+        direct.process(to_label_map(o), LabelMap.read(label))
+    assert results["D1"]["M_P"] == with_paper_total(direct.summarize(), "D1", T)
     assert results["D1"]["M_P"]["PartPQ"]["total"] > 30  # it found objects: the comparison is not of zeros
     # Its label PNGs are kept in the root layout and re-score to the same numbers.
     again = tmp_path / "again"

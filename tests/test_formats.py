@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from model.official import load_toolkit
+from model.evaluation.official import load_toolkit
 from monitorgen.cli import main
 from monitorgen.errors import MonitorgenError
 from monitorgen.formats import dataset as D
@@ -36,7 +36,7 @@ RENAMED = Taxonomy(("table",), ("pouch", "medical_bag", "bottle"), (("pouch", ("
 
 
 def _toolkit():
-    ev, _, PartPQEvalSpec = load_toolkit()  # imports the toolkit under model.official's Python-version patch
+    ev, _, PartPQEvalSpec = load_toolkit()  # imports the toolkit under model.evaluation.official's Python-version patch
     from panoptic_parts.specs.dataset_spec import DatasetSpec  # already imported by load_toolkit (eval_spec's)
 
     return SimpleNamespace(DatasetSpec=DatasetSpec, PartPQEvalSpec=PartPQEvalSpec, ev=ev)
@@ -285,10 +285,10 @@ def test_formats_sits_on_the_ground_floor_and_jobs_import_formats_not_each_other
 def test_the_toolkit_scores_auto_labels_as_model_partpq_does(tiny_capture, tiny_dataset, tmp_path, monkeypatch):
     """tools/toolkit_partpq.py: the official toolkit, from the specs written beside a real dataset, scores the
     mask's auto-labels against the simulator's (``mask --labels simulator``: same poses, same file names) as
-    ``model.partpq`` does, class by class to 0.1."""
+    ``model.evaluation.partpq`` does, class by class to 0.1."""
     import importlib.util
 
-    from model.partpq import PartPQ
+    from model.evaluation.partpq import PartPQ
 
     exact = tmp_path / "exact"
     r = CliRunner().invoke(main, ["mask", str(tiny_capture), "--out", str(exact), "--labels", "simulator",
@@ -300,8 +300,8 @@ def test_the_toolkit_scores_auto_labels_as_model_partpq_does(tiny_capture, tiny_
     theirs = tool.toolkit_partpq(exact, tiny_dataset)
     ours = PartPQ(default_taxonomy())
     for im in read_json(exact / "dataset.json")["images"]:
-        ours.add(LabelMap.read(tiny_dataset / im["label"]), LabelMap.read(exact / im["label"]))
-    mine = ours.result()["PartPQ"]
+        ours.process(LabelMap.read(tiny_dataset / im["label"]), LabelMap.read(exact / im["label"]))
+    mine = ours.summarize()["PartPQ"]
     scored = [c for c in default_taxonomy().semantic_classes[1:] if mine[c] is not None]
     assert "transfusion_bag" in scored and theirs["images"] == len(read_json(exact / "dataset.json")["images"])
     for c in scored:

@@ -5,8 +5,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from model.official import load_toolkit
-from model.partpq import PartPQ
+from model.evaluation.official import load_toolkit
+from model.evaluation.partpq import PartPQ
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import VOID, default_taxonomy
 
@@ -39,8 +39,8 @@ def bag(s, i, p, cols=slice(2, 6), iid=1):
 def score(*pairs, **kw):
     m = PartPQ(T, **kw)
     for pred, gt in pairs:
-        m.add(pred, gt)
-    return m.result(), m.details()
+        m.process(pred, gt)
+    return m.summarize(), m.details()
 
 
 def test_perfect_prediction_scores_100_for_every_class_present():
@@ -182,9 +182,9 @@ def test_counts_are_summed_over_images_before_the_division():
 
 
 def test_nothing_to_score_gives_none_and_sizes_must_agree():
-    assert PartPQ(T).result()["PartPQ"]["total"] is None
+    assert PartPQ(T).summarize()["PartPQ"]["total"] is None
     with pytest.raises(ValueError, match="differ in size"):
-        PartPQ(T).add(lm(*scene()), LabelMap(*(np.zeros((4, 4), np.uint8),) * 3))
+        PartPQ(T).process(lm(*scene()), LabelMap(*(np.zeros((4, 4), np.uint8),) * 3))
 
 
 # --- agreement with the Panoptic Parts toolkit (panoptic-parts 2.0rc6, the test extra) ---------------------
@@ -252,13 +252,13 @@ def toolkit_counts(ev, pairs, with_parts):
 
 
 def test_agrees_with_the_panoptic_parts_toolkit_on_random_pairs():
-    ev = load_toolkit()[0]  # the toolkit, under model.official's Python-version patch
+    ev = load_toolkit()[0]  # the toolkit, under model.evaluation.official's Python-version patch
     rng = np.random.default_rng(7)
     pairs = [random_pair(rng) for _ in range(24)]
     ours = PartPQ(T)
     for pred, gt in pairs:
-        ours.add(pred, gt)
-    result, details = ours.result(), ours.details()
+        ours.process(pred, gt)
+    result, details = ours.summarize(), ours.details()
     for metric, with_parts in (("PartPQ", True), ("PQ", False)):
         theirs = toolkit_counts(ev, pairs, with_parts)
         for name in CLASSES:
@@ -288,8 +288,8 @@ def test_another_taxonomy_scores_its_own_classes_with_parts_by_name():
     gt = lm(s, i, p)
     p[2, 1:5] = cap  # the cap predicted one row too long
     m = PartPQ(t)
-    m.add(lm(s, i, p), gt)
-    r = m.result()
+    m.process(lm(s, i, p), gt)
+    r = m.summarize()
     assert list(r["PartPQ"]) == ["floor", "wall", "vial", "swab", "syringe", "total"]
     # vial parts over the image: background 84/84, cap 4/8, body 8/12
     assert r["PartPQ"]["vial"] == pytest.approx(100 * (1 + 0.5 + 2 / 3) / 3) and r["PQ"]["vial"] == 100
@@ -297,4 +297,16 @@ def test_another_taxonomy_scores_its_own_classes_with_parts_by_name():
     assert r["PartPQ"]["syringe"] is None
     assert r["PartPQ"]["total"] == pytest.approx((300 + 100 * (1 + 0.5 + 2 / 3) / 3) / 4)
     # the same maps under the default taxonomy would score other classes: ids 1-4 there are table and things
-    assert list(PartPQ(T).result()["PartPQ"]) == ["table", "transfusion_bag", "medical_bag", "bottle", "total"]
+    assert list(PartPQ(T).summarize()["PartPQ"]) == ["table", "transfusion_bag", "medical_bag", "bottle", "total"]
+
+
+def test_reset_forgets_every_image_processed_before():
+    s, i, p = scene()
+    bag(s, i, p)
+    good, empty = lm(s, i, p), lm(*scene())
+    m = PartPQ(T)
+    m.process(empty, good)  # a missed bag: FN
+    assert m.summarize()["PartPQ"]["transfusion_bag"] == 0.0
+    m.reset()
+    m.process(good, good)
+    assert (m.summarize(), m.details()) == score((good, good))

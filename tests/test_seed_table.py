@@ -5,7 +5,7 @@ import json
 import numpy as np
 from click.testing import CliRunner
 
-from model.seed_table import group_name, seed_table
+from model.evaluation.seed_table import group_name, seed_table
 from monitorgen.cli import main
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import default_taxonomy

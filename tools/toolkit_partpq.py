@@ -6,9 +6,9 @@ it: ``python tools/toolkit_partpq.py TESTSET PREDICTIONS [--json OUT]``.
 for a set written before they were, the same specs are written from its taxonomy into the temporary folder);
 ``PREDICTIONS`` holds label PNGs in our format, the prediction of ``labels/X.png`` as ``X.png`` or
 ``labels/X.png`` (``monitorgen evaluate --predictions``' layout for one set). The toolkit runs as ``monitorgen
-evaluate --official`` runs it (:mod:`model.official`: the ground truth and the predictions converted to the
-toolkit's files, its own spec classes reading our YAML, its own pairing, reader and per-image PartPQ, its
-``pq_average``). Prints PartPQ per class (percent; ``-`` for a class neither predicted nor in the ground truth)
+evaluate --official`` runs it, through the one runner (:mod:`model.evaluation.official`: the ground truth and the
+predictions converted to the toolkit's files, its own spec classes reading our YAML, its own pairing, reader and
+per-image PartPQ, its ``pq_average``). Prints PartPQ per class (percent; ``-`` for a class neither predicted nor in the ground truth)
 and the means; with ``--json``, writes them. Reads only (besides a temporary folder and ``--json``).
 """
 
@@ -16,10 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from pathlib import Path
 
-from model.official import class_partpq, run_toolkit, spec_folder, toolkit_means
+from model.evaluation.official import set_specs, toolkit_scores
 from monitorgen.errors import MonitorgenError
 from monitorgen.formats.dataset import dataset_taxonomy, read_dataset
 from monitorgen.io import write_json
@@ -42,10 +41,8 @@ def toolkit_partpq(testset: Path, predictions: Path) -> dict:
         gts[name], preds[name] = LabelMap.read(testset / im["label"]), LabelMap.read(pred)
     if not gts:
         raise MonitorgenError(f"{testset}: no images")
-    with tempfile.TemporaryDirectory(prefix="toolkit_specs_") as work:
-        specs, _ = spec_folder(testset, tax, Path(work))
-        stat, spec, images = run_toolkit(tax, specs, gts, preds)
-    return {"images": images, "classes": class_partpq(stat, spec, tax), **toolkit_means(stat, spec)}
+    with set_specs(testset, tax) as (specs, _):
+        return toolkit_scores(tax, specs, gts, preds)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,7 +16,7 @@ Ids, and how ours map onto the toolkit's:
 * every class is evaluated; void is ``IGNORED``; ``ignore_label`` 255.
 
 ``dataset_spec_path`` in the eval spec is the dataset spec's file name, which the toolkit opens relative to the
-working directory: run the toolkit from the dataset folder (``model.official.run_toolkit`` does). The toolkit's
+working directory: run the toolkit from the dataset folder (``model.evaluation.official.run_toolkit`` does). The toolkit's
 limits are 99 scene classes and 99 parts per class (``sid_pid <= 99_99``): :func:`fits` says whether a
 taxonomy keeps them.
 

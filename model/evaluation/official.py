@@ -1,6 +1,6 @@
 """The Panoptic Parts toolkit's own PartPQ on our predictions: ``monitorgen evaluate ... --official``.
 
-The project's PartPQ (:mod:`model.partpq`) follows the toolkit's rules; this module runs the toolkit itself
+The project's PartPQ (:mod:`model.evaluation.partpq`) follows the toolkit's rules; this module runs the toolkit itself
 (``panoptic_parts`` 2.0rc6, the test extra) on the same label maps, so that the two numbers can be shown side
 by side. For each test set:
 
@@ -19,9 +19,10 @@ by side. For each test set:
 Per class the toolkit's PartPQ is ``iou / (tp + fp/2 + fn/2)`` of its own counts (a class it never saw is left
 out, as ours is None); its total is ``pq_average``'s mean over the classes seen. The toolkit refuses to import
 on Python >= 3.10 (it reads "3.11"[:3] as 3.1 < 3.7): its import sees ``platform.python_version`` as 3.9.0, put
-back afterwards (:func:`load_toolkit`). Owns running the toolkit, for ``evaluate --official`` (results in
-``EVAL/official.json`` and ``official.md``) and for ``tools/toolkit_partpq.py`` (one set, one predictions folder),
-which calls :func:`spec_folder`, :func:`run_toolkit`, :func:`class_partpq` and :func:`toolkit_means`.
+back afterwards (:func:`load_toolkit`). The one runner of the toolkit: ``evaluate --official``
+(:func:`official_results`, results in ``EVAL/official.json`` and ``official.md``; :mod:`monitorgen.evaluate`)
+and ``tools/toolkit_partpq.py`` (one set, one predictions folder) both score through :func:`set_specs` and
+:func:`toolkit_scores`.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import io
 import os
 import platform
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +49,7 @@ def load_toolkit():
     line (MonitorgenError) when it is not installed."""
     real = platform.python_version
     platform.python_version = lambda: "3.9.0"
-    try:
+    try:  # optional dependency (the test extra), imported under the version patch above
         from panoptic_parts.evaluation import eval_PartPQ
         from panoptic_parts.specs.eval_spec import PartPQEvalSpec
         from panoptic_parts.utils import evaluation_PartPQ
@@ -67,6 +69,13 @@ def spec_folder(folder: Path, taxonomy: Taxonomy, work: Path) -> tuple[Path, boo
     if pp.write_specs(work, taxonomy) is None:
         raise MonitorgenError(f"{folder}: the toolkit holds at most 99 classes and 99 parts a class")
     return work, True
+
+
+@contextlib.contextmanager
+def set_specs(folder: Path, taxonomy: Taxonomy) -> Iterator[tuple[Path, bool]]:
+    """:func:`spec_folder` of a set, with specs it lacks generated into a temporary folder removed afterwards."""
+    with tempfile.TemporaryDirectory(prefix="official_specs_") as work:
+        yield spec_folder(Path(folder), taxonomy, Path(work))
 
 
 def run_toolkit(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, LabelMap],
@@ -127,13 +136,13 @@ def toolkit_means(stat, spec) -> dict[str, float | None]:
             "PartPQ_noparts": mean([q for p, q in seen if not p])}
 
 
-def toolkit_partpq(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, LabelMap],
-                   predictions: dict[str, LabelMap]) -> dict[str, float | None]:
-    """The toolkit's PartPQ (percent) per class name and ``total`` for label maps keyed by image name."""
-    stat, spec, _ = run_toolkit(taxonomy, specs, ground_truth, predictions)
-    out = class_partpq(stat, spec, taxonomy)
-    out["total"] = toolkit_means(stat, spec)["PartPQ"]
-    return out
+def toolkit_scores(taxonomy: Taxonomy, specs: Path, ground_truth: dict[str, LabelMap],
+                   predictions: dict[str, LabelMap]) -> dict:
+    """The toolkit's figures for label maps keyed by image name: ``{"images": n, "classes": {name: PartPQ % or
+    None}, "PartPQ": mean %, "PartPQ_parts": ..., "PartPQ_noparts": ...}`` (:func:`class_partpq`,
+    :func:`toolkit_means`)."""
+    stat, spec, images = run_toolkit(taxonomy, specs, ground_truth, predictions)
+    return {"images": images, "classes": class_partpq(stat, spec, taxonomy), **toolkit_means(stat, spec)}
 
 
 def _single_core(ev, pairs, pred_reader_fn, spec):
@@ -157,13 +166,13 @@ def official_results(sets, predictions_of, ours: dict) -> dict:
     keyed as the set's label file stems."""
     out: dict = {}
     for s in sets:
-        with tempfile.TemporaryDirectory(prefix="official_specs_") as work:
-            specs, generated = spec_folder(s.folder, s.taxonomy, Path(work))
+        with set_specs(s.folder, s.taxonomy) as (specs, generated):
             truth = {Path(r["label"]).stem: LabelMap.read(s.folder / r["label"]) for r in s.records}
             per: dict = {"specs": "generated from dataset.json's taxonomy (the set has none)" if generated
                          else f"{s.folder / pp.EVAL_SPEC}"}
             for variant, theirs_in in ours[s.name].items():
-                toolkit = toolkit_partpq(s.taxonomy, specs, truth, predictions_of(s, variant))
+                scores = toolkit_scores(s.taxonomy, specs, truth, predictions_of(s, variant))
+                toolkit = {**scores["classes"], "total": scores["PartPQ"]}
                 mine = {k: v for k, v in theirs_in["PartPQ"].items() if k in toolkit}
                 diffs = [abs(mine[k] - toolkit[k]) for k in toolkit
                          if mine.get(k) is not None and toolkit[k] is not None]
@@ -179,7 +188,7 @@ def official_markdown(official: dict) -> str:
     lines = ["# PartPQ: ours and the Panoptic Parts toolkit's on the same predictions", "",
              "`monitorgen evaluate --official`: each cell is `ours / toolkit` (percent; `-`: class absent). "
              "The toolkit (panoptic_parts 2.0rc6) reads the set's written specs and the predictions in its "
-             "own file formats (model/official.py).", ""]
+             "own file formats (model/evaluation/official.py).", ""]
 
     def f(v):
         return "-" if v is None else f"{v:.1f}"

@@ -20,18 +20,21 @@ scored (test sets hold only "test" images). Outputs, written atomically once eve
                         (only for the paper's sets D1-D4 on the default classes) the mean over the paper's
                         Table-1 columns of that set: every class on D1 and D2, the thing classes only on D3 and
                         D4 (the paper gives no table score there), the figure to compare with the paper's total
-    EVAL/counts.json    set -> variant -> per-class TP/FP/FN and IoU sums (model.partpq.PartPQ.details), plus
+    EVAL/counts.json    set -> variant -> per-class TP/FP/FN and IoU sums (model.evaluation.partpq.PartPQ.details), plus
                         what was scored (test set, checkpoint or prediction folder, images per set, taxonomies)
     EVAL/results.md     the paper's Table 1 layout, one block per set, the paper's figures in brackets
     EVAL/figure7_<set>.jpg  for a few images of each set: the image, its ground truth, each variant's labels
     EVAL/official.json, official.md   with ``--official``: the Panoptic Parts toolkit's own PartPQ of the same
-                        predictions beside ours (:mod:`model.official`)
+                        predictions beside ours (:mod:`model.evaluation.official`)
 
 The classes scored are each set's own (its ``dataset.json`` taxonomy, :func:`model.data.dataset_taxonomy`); the
 table's columns are that taxonomy's classes, and the paper's figures appear only for the default taxonomy. A
 checkpoint trained on other classes than a set's is refused (one line), as is a root whose sets differ.
 All inputs (set names, folders, files, image sizes, the checkpoint) are checked before anything is written.
-Imports from monitorgen only the label format, the taxonomy, file I/O, contact sheets and the error type.
+
+A job, beside the test-set job (:mod:`monitorgen.testsets`) whose output it reads: the network comes from its
+checkpoint (:mod:`model.export.checkpoint`), the scores from :mod:`model.evaluation` (PartPQ, the toolkit's
+runner); it writes only ``EVAL/``, and nothing in ``model`` imports it.
 """
 
 from __future__ import annotations
@@ -45,17 +48,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
+from tqdm import tqdm
 
-from monitorgen.errors import MonitorgenError
-from monitorgen.io import atomic_write_bytes, read_image, read_json, write_image, write_json
-from monitorgen.labels import LabelMap, overlay
-from monitorgen.sheet import contact_sheet
-from monitorgen.taxonomy import Taxonomy, default_taxonomy
+from model.config import FUSIONS
+from model.data import dataset_taxonomy, image_tensor
+from model.evaluation.official import load_toolkit, official_markdown, official_results
+from model.evaluation.partpq import PartPQ
+from model.export import checkpoint as ckpt
+from model.targets import to_label_map
 
-from .config import FUSIONS
-from .data import DATASET_FORMAT  # monitorgen.dataset.FORMAT, defined once for model/ (model never imports the mask)
-from .data import dataset_taxonomy
-from .partpq import PartPQ
+from .errors import MonitorgenError
+from .formats import dataset as D
+from .io import atomic_write_bytes, read_image, read_json, write_image, write_json
+from .labels import LabelMap, overlay
+from .sheet import contact_sheet
+from .taxonomy import Taxonomy, default_taxonomy
 
 GIVEN = "given"
 TOTAL, PAPER_TOTAL = "total", "total_paper"
@@ -93,7 +101,7 @@ class EvaluateConfig:
     fusions: the variants run from a checkpoint.
     pictures: images per set in the Figure-7 sheet (0: none).
     batch_size: images per network pass (checkpoint only).
-    official: also score every variant with the Panoptic Parts toolkit itself (:mod:`model.official`).
+    official: also score every variant with the Panoptic Parts toolkit itself (:mod:`model.evaluation.official`).
     """
 
     testset: Path
@@ -124,7 +132,7 @@ def _read_set(folder: Path, name: str | None = None) -> TestSet:
     if not path.is_file():
         raise MonitorgenError(f"{path}: not found (a test set is a dataset folder made by `monitorgen testsets`)")
     meta = read_json(path)
-    if not isinstance(meta, dict) or meta.get("format") != DATASET_FORMAT:
+    if not isinstance(meta, dict) or meta.get("format") != D.FORMAT:
         raise MonitorgenError(f"{path}: not a monitorgen dataset")
     images = meta.get("images")
     if not isinstance(images, list) or not images:
@@ -266,11 +274,6 @@ def _stamp(config: EvaluateConfig, sets: list[TestSet]) -> dict:
 
 def _network_predictions(config: EvaluateConfig, sets: list[TestSet], net, bar):
     """Yield (set, index, {fusion: LabelMap}) for every image, from the network (or its cached PNGs)."""
-    import torch
-
-    from .data import image_tensor
-    from .targets import to_label_map
-
     cache = config.out / "predictions"
     stamp = _stamp(config, sets)
     stamp_path = cache / "checkpoint.json"
@@ -308,21 +311,15 @@ def evaluate(config: EvaluateConfig) -> dict:
     """Score, write results.json / counts.json / results.md / the pictures; returns the results dict."""
     sets, root, predictions = _check(config)
     if config.official:
-        from .official import load_toolkit
-
         load_toolkit()  # one line before anything is written when the toolkit is not installed
     net = None
     if config.checkpoint is not None:
-        from .export import checkpoint
-
-        net = checkpoint.load(config.checkpoint, fold_batch_norm=True)  # its one-line errors come before any write
+        net = ckpt.load(config.checkpoint, fold_batch_norm=True)  # its one-line errors come before any write
         for s in sets:
             if not net.taxonomy.same_ids(s.taxonomy):
                 raise MonitorgenError(f"{config.checkpoint}: the network was trained on other classes than test set "
                                       f"{s.name} ({net.taxonomy.difference(s.taxonomy)})")
     variants = (GIVEN,) if config.predictions is not None else tuple(config.fusions)
-    from tqdm import tqdm
-
     bar = tqdm(total=sum(len(s.records) for s in sets), desc="evaluate", unit="image", file=sys.stderr,
                disable=not config.progress)
     metrics = {s.name: {v: PartPQ(s.taxonomy) for v in variants} for s in sets}
@@ -343,13 +340,13 @@ def evaluate(config: EvaluateConfig) -> dict:
         for v, m in maps.items():
             if m.shape != truth.shape:
                 raise MonitorgenError(f"{s.name} image {k}: prediction {m.shape} and ground truth {truth.shape} differ")
-            metrics[s.name][v].add(m, truth)
+            metrics[s.name][v].process(m, truth)
         if k in shown[s.name]:
             pictures[s.name].append((k, truth, maps))
     bar.close()
 
     taxonomies = {s.name: s.taxonomy for s in sets}
-    results = {name: {v: with_paper_total(acc.result(), name, taxonomies[name]) for v, acc in per.items()}
+    results = {name: {v: with_paper_total(acc.summarize(), name, taxonomies[name]) for v, acc in per.items()}
                for name, per in metrics.items()}
     source_note = (
         {"predictions": str(config.predictions)} if config.predictions is not None
@@ -365,8 +362,6 @@ def evaluate(config: EvaluateConfig) -> dict:
     write_json(config.out / "counts.json", counts)
     atomic_write_bytes(config.out / "results.md", results_markdown(results, counts).encode())
     if config.official:
-        from .official import official_markdown, official_results
-
         def predictions_of(s: TestSet, variant: str) -> dict[str, LabelMap]:
             if variant == GIVEN:
                 paths = {k: predictions[(s.name, k)] for k in range(len(s.records))}
@@ -400,7 +395,7 @@ def paper_columns(set_name: str, taxonomy: Taxonomy) -> tuple[str, ...] | None:
 
 
 def with_paper_total(result: dict, set_name: str, taxonomy: Taxonomy) -> dict:
-    """``result`` (:meth:`model.partpq.PartPQ.result`) with ``total_paper`` beside each ``total`` where the paper
+    """``result`` (:meth:`model.evaluation.partpq.PartPQ.summarize`) with ``total_paper`` beside each ``total`` where the paper
     has the set: the mean over the paper's columns of the classes present (module docstring)."""
     cols = paper_columns(set_name, taxonomy)
     if cols is None:
@@ -434,7 +429,7 @@ def results_markdown(results: dict, counts: dict) -> str:
         "",
         f"Test sets `{counts['testset']}`, {kind} `{source}`; images per set: "
         + ", ".join(f"{n} {c}" for n, c in counts["images"].items()) + ".",
-        "Scored by `monitorgen evaluate` (model/partpq.py, the Panoptic Parts toolkit's rules); percent, "
+        "Scored by `monitorgen evaluate` (model/evaluation/partpq.py, the Panoptic Parts toolkit's rules); percent, "
         "`-`: the class is in neither prediction nor ground truth. `total`: the mean over the classes present; "
         "`total (paper's classes)`: over the paper's columns of the set (D3 and D4: the things only, as the paper "
         "gives no table score there), the figure to compare with the paper's total.",
@@ -496,8 +491,8 @@ def figure7(s: TestSet, shown: list[tuple[int, LabelMap, dict[str, LabelMap]]], 
         tiles += [(f"{s.name} {stem}", image), ("ground truth", _labels_tile(image, truth))]
         for v in variants:
             m = PartPQ(s.taxonomy)
-            m.add(maps[v], truth)
-            total = m.result()["PartPQ"]["total"]
+            m.process(maps[v], truth)
+            total = m.summarize()["PartPQ"]["total"]
             tiles.append((f"{v} PartPQ {'-' if total is None else f'{total:.0f}'}", _labels_tile(image, maps[v])))
     side = max(_image_size(s.folder / s.records[shown[0][0]]["file"]))
     return contact_sheet(tiles, columns=2 + len(variants), tile=max(160, min(320, side)))

@@ -1,7 +1,8 @@
 """PartPQ and PQ: part-aware panoptic quality (de Geus et al., CVPR 2021), on label maps, pure numpy.
 
-This module owns the metric only: it reads two :class:`monitorgen.labels.LabelMap` (prediction, ground truth)
-per image, accumulates per-class counts, and turns them into percentages. It never reads files, runs the
+This module owns the metric only: an evaluator (:class:`model.evaluation.evaluator.DatasetEvaluator`) that
+takes two :class:`monitorgen.labels.LabelMap` (prediction, ground truth) per image, accumulates per-class
+counts, and turns them into percentages. It never reads files, runs the
 network or imports torch. The rules follow the Panoptic Parts toolkit's evaluator (``panoptic_parts`` 2.0,
 ``utils/evaluation_PartPQ.py``: ``annotation_parsing``, ``generate_ignore_info_tiff``, ``pq_part``,
 ``PQStat.pq_average``) wherever the paper leaves a choice open; tests/test_partpq.py checks agreement with it.
@@ -49,6 +50,8 @@ import numpy as np
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import VOID, Taxonomy
 
+from .evaluator import DatasetEvaluator
+
 
 @dataclass
 class ClassCounts:
@@ -67,7 +70,7 @@ class ClassCounts:
         return 100.0 * (self.part_iou_sum if part_aware else self.iou_sum) / n
 
 
-class PartPQ:
+class PartPQ(DatasetEvaluator):
     """Accumulator of PartPQ and PQ over (prediction, ground truth) label-map pairs; see the module docstring.
 
     ``match_iou``: a pair matches when its IoU is above this (0.5, which makes matches unique).
@@ -91,12 +94,16 @@ class PartPQ:
         self.unknown_part = unknown_part
         self.taxonomy = taxonomy
         self.class_ids = tuple(c for c in range(taxonomy.num_semantic) if c != VOID)
-        self.counts = {c: ClassCounts() for c in self.class_ids}
-        self.images = 0
+        self.reset()
 
     # --- accumulation -----------------------------------------------------------------------------------
 
-    def add(self, prediction: LabelMap, ground_truth: LabelMap) -> None:
+    def reset(self) -> None:
+        """Zero every class's counts and the image count."""
+        self.counts = {c: ClassCounts() for c in self.class_ids}
+        self.images = 0
+
+    def process(self, prediction: LabelMap, ground_truth: LabelMap) -> None:
         """Score one image and add its counts."""
         if prediction.shape != ground_truth.shape:
             raise ValueError(f"prediction {prediction.shape} and ground truth {ground_truth.shape} differ in size")
@@ -180,7 +187,7 @@ class PartPQ:
 
     # --- results ----------------------------------------------------------------------------------------
 
-    def result(self) -> dict[str, dict[str, float | None]]:
+    def summarize(self) -> dict[str, dict[str, float | None]]:
         """``{"PartPQ": {class: v, ..., "total": v}, "PQ": {...}}``, percentages; None for an absent class."""
         out: dict[str, dict[str, float | None]] = {}
         for metric, part_aware in (("PartPQ", True), ("PQ", False)):
