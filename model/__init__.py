@@ -1,8 +1,11 @@
 """EfficientPPS, the part-aware panoptic segmentation network (see :mod:`model.efficientpps`).
 
-The package must not import monitorgen's capture, render or mask modules; it uses only the label format
-(:mod:`monitorgen.labels`), file I/O (:mod:`monitorgen.io`), contact sheets (:mod:`monitorgen.sheet`, for
-prediction overlays) and the error type (:mod:`monitorgen.errors`).
+Rooms by role, as detectron2's: the network (config, backbone, fpn, heads/, fusion, losses, targets,
+efficientpps), its data (data, augment, synthetic), the training (train_config, engine, ema),
+:mod:`model.evaluation` (the scores of label maps behind one evaluator protocol) and :mod:`model.export`
+(checkpoint, ONNX, predictions). The package must not import monitorgen's capture, render or mask modules; it
+uses only monitorgen's ground floor (:mod:`monitorgen.labels`, :mod:`monitorgen.taxonomy`, :mod:`monitorgen.io`,
+:mod:`monitorgen.errors`, :mod:`monitorgen.sheet` for prediction overlays) and :mod:`monitorgen.formats`.
 """
 
 from .config import EfficientPPSConfig
