@@ -276,7 +276,9 @@ def test_formats_sits_on_the_ground_floor_and_jobs_import_formats_not_each_other
     for path in sorted((ROOT / "monitorgen" / "formats").glob("*.py")):
         outside = {m for m in _imports(path) if not m.startswith("monitorgen.formats")}
         assert {m for m in outside if not any(m == g or m.startswith(g + ".") for g in ground)} <= {"monitorgen"}, path
-    jobs = ["merge.py", "testsets.py", "quality.py", "preview.py", "label_depth/pipeline.py", "label_depth/compare.py"]
+    testsets = sorted((ROOT / "monitorgen" / "testsets").glob("*.py"))
+    jobs = ["merge.py", "quality.py", "preview.py", "label_depth/pipeline.py", "label_depth/compare.py",
+            *(p.relative_to(ROOT / "monitorgen").as_posix() for p in testsets)]
     for rel in jobs:
         names = _imports(ROOT / "monitorgen" / rel)
         assert not {m for m in names if m.startswith(("monitorgen.capture", "monitorgen.dataset"))}, (rel, names)
