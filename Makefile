@@ -62,7 +62,7 @@ $(TESTSETS_DIR)/testsets.json: | $(STAMP)
 	$(VENV)/bin/monitorgen testsets --out $(TESTSETS_DIR) $(TESTSETS_ARGS)
 
 # `make train`: the embedded default end to end on the CPU (docs/training.md): its own capture (40 poses x 4 textures,
-# 320 px) and auto-labelled dataset, then `monitorgen train --config configs/default.toml`; leaves $(TRAIN_CHECKPOINT)
+# 480 px) and auto-labelled dataset, then `monitorgen train --config configs/default.toml`; leaves $(TRAIN_CHECKPOINT)
 # and $(TRAIN_RUN)/val_scores.json (written when training ends). File targets: a second `make train` reuses them; a
 # killed one resumes where it stopped (capture, mask and training each resume). `make train-simulator-labels`: the
 # same capture and config on the simulator's exact labels ($(TRAIN_DIR)/run_simulator), the price of auto-labels.
@@ -70,15 +70,25 @@ TRAIN_DIR ?= out/train
 TRAIN_RUN ?= $(TRAIN_DIR)/run
 TRAIN_CHECKPOINT ?= $(TRAIN_RUN)/checkpoint_best.pt
 TRAIN_CONFIG ?= configs/default.toml
-TRAIN_CAPTURE_ARGS ?= --poses 40 --textures 4 --size 320 --seed 0
+TRAIN_CAPTURE_ARGS ?= --poses 40 --textures 4 --size 480 --seed 0
 TRAIN_ARGS ?=
+# The capture's arguments as a file target: it changes only when they do, and a capture made with other
+# arguments (an earlier default, another TRAIN_CAPTURE_ARGS) is made anew, with its dataset and run after it.
+TRAIN_CAPTURE_STAMP := $(TRAIN_DIR)/capture.args
 
 .PHONY: train train-simulator-labels
 train: $(TRAIN_RUN)/val_scores.json
 train-simulator-labels: $(TRAIN_DIR)/run_simulator/val_scores.json
 
-$(TRAIN_DIR)/capture.done: | $(STAMP)
+.PHONY: FORCE
+$(TRAIN_CAPTURE_STAMP): FORCE
+	@mkdir -p $(TRAIN_DIR)
+	@echo '$(TRAIN_CAPTURE_ARGS)' | cmp -s - $@ || echo '$(TRAIN_CAPTURE_ARGS)' > $@
+
+$(TRAIN_DIR)/capture.done: $(TRAIN_CAPTURE_STAMP) | $(STAMP)
 	@bash tools/setup_gl.sh
+	@if [ -d $(TRAIN_DIR)/capture ]; then echo "capture arguments changed: capturing $(TRAIN_DIR) anew"; \
+		rm -rf $(TRAIN_DIR)/capture $(TRAIN_DIR)/dataset $(TRAIN_DIR)/dataset_simulator; fi
 	$(VENV)/bin/monitorgen capture --out $(TRAIN_DIR)/capture $(TRAIN_CAPTURE_ARGS)
 	@touch $@
 
@@ -110,7 +120,7 @@ eval: $(TESTSETS_DIR)/testsets.json | $(STAMP)
 	$(VENV)/bin/monitorgen evaluate --checkpoint $(TRAIN_CHECKPOINT) --testset $(TESTSETS_DIR) --out $(EVAL_DIR) $(EVAL_ARGS)
 
 # `make example`: the worked example (examples/objects/README.md) end to end, its own object set from files: the
-# whole of examples/objects/run_example.sh (capture 40 poses x 4 textures at 320 px, mask with the set's part spec,
+# whole of examples/objects/run_example.sh (capture 40 poses x 4 textures at 480 px, mask with the set's part spec,
 # the CPU default training, the test sets D1-D4 with the set's unseen variants, evaluate with --official), one stage
 # per file target under $(EXAMPLE_DIR): a second `make example` reuses them, a killed one resumes where it stopped
 # (every stage resumes). Leaves $(EXAMPLE_DIR)/eval/results.md (printed) and results.json.

@@ -51,9 +51,9 @@ REFERENCE_DATASET = REFERENCE / "dataset"
 ACCEPTED = REFERENCE / "train_guard.json"
 CAPTURE = ("--poses", "5", "--textures", "4", "--size", "128", "--seed", "3")
 """The guard's capture: 5 poses x 4 textures, 16 train + 4 val images (mask's default split). 128 px keeps the
-frozen copy under 1 MB; the network scales every image to the config's input size (320), so a step costs
-what one of ``make train`` costs."""
-OVERRIDES = ("max_steps=30", "log_every_steps=1", "val_max_images=1")
+frozen copy under 1 MB; the network scales every image to 320 px (:data:`OVERRIDES`: half the cost of
+``make train``'s 480 px step, and the same training code), so the guard stays a few minutes."""
+OVERRIDES = ("max_steps=30", "log_every_steps=1", "val_max_images=1", "model.input_size=320")
 THREADS = 2
 TOLERANCE = 1e-4
 CURVE_KEYS = ("loss", *LOSS_NAMES)

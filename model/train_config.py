@@ -33,8 +33,9 @@ BEST_METRICS = ("PartPQ", "PQ", "mIoU")
 
 
 def _default_model() -> EfficientPPSConfig:
-    # 320 px: the measured CPU speed/quality balance (about 2-3 images/s on 2 cores, see docs/training.md).
-    return EfficientPPSConfig(input_size=320)
+    # 480 px, the test sets' size: over training seeds 0-2 it beat 320 px on D1, D2 and the seal in every seed
+    # (docs/training.md, "Configs over training seeds") for 1.6x the time (about 14 min on 2 cores).
+    return EfficientPPSConfig(input_size=480)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 def test_default_toml_is_the_embedded_default():
     assert load_config(CONFIGS / "default.toml") == TrainConfig()
     assert load_config(None) == TrainConfig()
-    assert TrainConfig().model.input_size == 320
+    assert TrainConfig().model.input_size == 480
 
 
 def test_full_toml_is_the_paper_resolution():

@@ -16,7 +16,7 @@ MG=${MG:-.venv/bin/monitorgen}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 for stage in $STAGES; do
   case $stage in
-    capture) $MG capture --out "$OUT/capture" --objects "$HERE/clinic.toml" --poses 40 --textures 4 --size 320 --seed 0 ${CAPTURE_ARGS:-} ;;
+    capture) $MG capture --out "$OUT/capture" --objects "$HERE/clinic.toml" --poses 40 --textures 4 --size 480 --seed 0 ${CAPTURE_ARGS:-} ;;
     mask) $MG mask "$OUT/capture" --out "$OUT/dataset" --parts "$HERE/clinic_parts.toml" ;;
     train) timeout "${TRAIN_TIMEOUT:-0}" $MG train --dataset "$OUT/dataset" --out "$OUT/run" --config configs/default.toml \
              --resume ${TRAIN_ARGS:-} || [ $? -eq 124 ] ;;
