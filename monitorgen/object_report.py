@@ -63,7 +63,8 @@ def _taxonomy_lines(tax: Taxonomy) -> list[str]:
 
 
 def _material_name(geom: GeomPart, materials: tuple) -> str:
-    return next((n for n, look in materials if look == geom.look), "rgba " + " ".join(f"{v:.2f}" for v in geom.look.rgba))
+    drawn = "rgba " + " ".join(f"{v:.2f}" for v in geom.look.rgba)  # a family's drawn look has no name
+    return next((n for n, look in materials if look == geom.look), drawn)
 
 
 def _geom_line(g: GeomPart, tax: Taxonomy, materials: tuple) -> str:

@@ -90,7 +90,7 @@ def clinic_capture(tmp_path_factory):
 
     scene = SceneConfig(objects_set=str(OBJECTS), objects=(3, 3), placement_half_extent=(0.06, 0.05))
     return make_tiny_capture(tmp_path_factory.mktemp("clinic") / "capture", clean=True, size=192, poses=3,
-                             textures=1, seed=3, scene=scene)
+                             textures=1, seed=4, scene=scene)
 
 
 def test_the_example_renders_every_part_of_every_class_into_the_ground_truth(clinic_capture):
