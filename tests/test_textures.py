@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from monitorgen.errors import MonitorgenError
-from monitorgen.io import write_image
+from monitorgen.io import read_image, write_image
 from monitorgen.textures import (
     DTD_CATEGORIES,
     FolderTextures,
@@ -16,6 +16,7 @@ from monitorgen.textures import (
     generate_texture,
     texture_source,
 )
+from monitorgen.textures.__main__ import main as texture_sheet
 
 
 def _grey(img: np.ndarray) -> np.ndarray:
@@ -197,10 +198,7 @@ def test_odd_sizes_work_for_every_family():
 
 
 def test_contact_sheet_command_writes_all_families(tmp_path):
-    from monitorgen.io import read_image
-    from monitorgen.textures import _main
-
     out = tmp_path / "sheet.png"
-    assert _main(["--out", str(out), "--size", "24"]) == 0
+    assert texture_sheet(["--out", str(out), "--size", "24"]) == 0
     sheet = read_image(out)
     assert sheet.shape[1] == 8 * 200 and sheet.shape[0] == 6 * (200 + 22)  # 47 tiles: 8 columns, 6 rows

@@ -1,5 +1,6 @@
 """Byte-identity check of the generators: the sha256 of every file that tiny runs of ``monitorgen testsets``
-and ``monitorgen capture`` write, made by one source tree and compared with another's.
+and ``monitorgen capture`` write, and of the contact sheets of every texture family and surface kind, made by
+one source tree and compared with another's.
 
 A refactoring that moves code must leave these bytes unchanged. Each run is small (a few seconds of CPU, run
 with ``nice -n 19`` and one thread)::
@@ -24,12 +25,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 JOBS: dict[str, list[str]] = {
-    "testsets": ["testsets", "--images", "2", "--size", "96", "--sets", "D1,D2,D3,D4", "--seed", "0"],
-    "testsets_refraction": ["testsets", "--images", "1", "--size", "96", "--sets", "D1", "--seed", "0",
-                            "--refraction"],
-    "capture": ["capture", "--poses", "2", "--textures", "2", "--size", "96", "--seed", "0"],
+    "testsets": ["monitorgen.cli", "testsets", "--images", "2", "--size", "96", "--sets", "D1,D2,D3,D4", "--seed", "0"],
+    "testsets_refraction": ["monitorgen.cli", "testsets", "--images", "1", "--size", "96", "--sets", "D1", "--seed",
+                            "0", "--refraction"],
+    "capture": ["monitorgen.cli", "capture", "--poses", "2", "--textures", "2", "--size", "96", "--seed", "0"],
+    "textures": ["monitorgen.textures", "--size", "200", "--per-family", "2", "--seed", "0"],
+    "surfaces": ["monitorgen.scene.surfaces", "--size", "200", "--seed", "0"],
 }
-"""The tiny runs: name -> the CLI's arguments (``--out`` is added)."""
+"""The tiny runs: name -> ``python -m`` module and its arguments; ``--out`` is added (the run's folder for the
+CLI's jobs, a ``sheet.png`` in it for a contact sheet)."""
 
 
 def tree_digests(folder: Path) -> dict[str, str]:
@@ -43,14 +47,17 @@ def run_digests(code: Path, work: Path) -> dict[str, dict[str, str]]:
     one thread, each into its own folder under ``work``; returns job -> file -> sha256."""
     env = os.environ | {"PYTHONPATH": str(code), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     # The package must come from ``code``, not from the editable install's finder.
-    script = "import sys, monitorgen.cli as c; assert c.__file__.startswith(sys.argv[1]); c.main(sys.argv[2:])"
+    script = ("import runpy, sys, monitorgen; assert monitorgen.__file__.startswith(sys.argv[1]); "
+              "sys.argv = sys.argv[2:]; runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)")
     out = {}
-    for name, args in JOBS.items():
+    for name, (module, *args) in JOBS.items():
         folder = work / name
-        cmd = ["nice", "-n", "19", sys.executable, "-c", script, str(code), *args, "--out", str(folder)]
+        target = folder if module == "monitorgen.cli" else folder / "sheet.png"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        cmd = ["nice", "-n", "19", sys.executable, "-c", script, str(code), module, *args, "--out", str(target)]
         done = subprocess.run(cmd, env=env, cwd=code, capture_output=True, text=True)
         if done.returncode != 0:
-            sys.exit(f"{code}: monitorgen {' '.join(args)} failed:\n{done.stderr[-2000:]}")
+            sys.exit(f"{code}: python -m {module} {' '.join(args)} failed:\n{done.stderr[-2000:]}")
         out[name] = tree_digests(folder)
     return out
 

@@ -3,8 +3,9 @@ surface the objects lie on (wood, laminate, plastic, cloth; darker felt, melamin
 
 Owns the two scene builders (:func:`build_tabletop_scene`, :func:`build_drawer_scene`; MJCF in
 ``scenes/tabletop.xml`` and ``scenes/drawer.xml``), the surface texture generator (:func:`surface_texture`,
-offline and seeded like :mod:`monitorgen.textures`, whose noise building blocks it reuses) and the
-description of where objects may lie (:class:`Surface`). Must not render, sample viewpoints or write files.
+offline and seeded like :mod:`monitorgen.textures`, whose public building blocks, noise fields and colours,
+it reuses) and the description of where objects may lie (:class:`Surface`). Must not render, sample viewpoints
+or write files.
 
 The surface is the scene's geom named ``screen``: that is the builder's contract for "the geom labelled
 ``table`` whose texture the renderer swaps" (:class:`~monitorgen.scene.builder.BuiltScene.screen`), so the
@@ -107,59 +108,59 @@ def build_drawer_scene(pool: tuple[ObjectAsset, ...], image_size: int = 480, arm
 
 def _hsv(rng: np.random.Generator, h: tuple[float, float], s: tuple[float, float],
          v: tuple[float, float]) -> np.ndarray:
-    return T._hsv(rng.uniform(*h), rng.uniform(*s), rng.uniform(*v))
+    return T.hsv(rng.uniform(*h), rng.uniform(*s), rng.uniform(*v))
 
 
 def _wood(size: int, rng: np.random.Generator, dark: bool) -> np.ndarray:
     angle = rng.choice([0.0, np.pi / 2]) + rng.uniform(-0.05, 0.05)
-    a, b = T._rotated(size, angle)
-    wander = T._noise(rng, size, rng.uniform(1.0, 2.5), octaves=2, angle=angle, stretch=0.25)
-    rings = T._frac(b * _F32(rng.uniform(10, 28)) + _F32(rng.uniform(0.1, 0.35)) * wander)
-    ring = T._smoothstep(0.0, 0.55, rings) * T._smoothstep(1.0, 0.7, rings)
-    pores = T._noise(rng, size, rng.uniform(20, 40), octaves=2, angle=angle, stretch=0.04)
+    a, b = T.rotated(size, angle)
+    wander = T.noise_field(rng, size, rng.uniform(1.0, 2.5), octaves=2, angle=angle, stretch=0.25)
+    rings = T.frac(b * _F32(rng.uniform(10, 28)) + _F32(rng.uniform(0.1, 0.35)) * wander)
+    ring = T.smoothstep(0.0, 0.55, rings) * T.smoothstep(1.0, 0.7, rings)
+    pores = T.noise_field(rng, size, rng.uniform(20, 40), octaves=2, angle=angle, stretch=0.04)
     v = (0.12, 0.3) if dark else (0.35, 0.75)
     light = _hsv(rng, (0.05, 0.1), (0.35, 0.65), v)
     darker = light * _F32(rng.uniform(0.55, 0.75))
-    rgb = T._mix(darker, light, ring * _F32(0.7) + pores * _F32(0.3))
+    rgb = T.mix(darker, light, ring * _F32(0.7) + pores * _F32(0.3))
     if rng.random() < 0.6:  # planks: thin dark seams across the grain direction's normal
         n = int(rng.integers(3, 7))
-        seam = np.abs(T._frac(b * _F32(n) + _F32(0.5)) - _F32(0.5)) < _F32(0.6 / size * n)
-        rgb = T._mix(rgb, darker * _F32(0.5), seam.astype(_F32))
+        seam = np.abs(T.frac(b * _F32(n) + _F32(0.5)) - _F32(0.5)) < _F32(0.6 / size * n)
+        rgb = T.mix(rgb, darker * _F32(0.5), seam.astype(_F32))
     return rgb
 
 
 def _laminate(size: int, rng: np.random.Generator, dark: bool) -> np.ndarray:
     v = (0.25, 0.45) if dark else (0.6, 0.92)
     base = _hsv(rng, (0.0, 1.0), (0.0, 0.15), v)
-    rgb = T._fill(size, base)
+    rgb = T.fill(size, base)
     if rng.random() < 0.5:  # a faint printed grain
-        field = T._noise(rng, size, rng.uniform(3, 8), octaves=3, angle=rng.uniform(0, np.pi), stretch=0.08)
+        field = T.noise_field(rng, size, rng.uniform(3, 8), octaves=3, angle=rng.uniform(0, np.pi), stretch=0.08)
         amount = 0.12
     else:  # fleck
-        field = T._noise(rng, size, rng.uniform(60, 120), kind="value", res=size // 2)
+        field = T.noise_field(rng, size, rng.uniform(60, 120), kind="value", res=size // 2)
         amount = 0.18
-    return T._tint(rgb, field, amount)
+    return T.tint(rgb, field, amount)
 
 
 def _plastic(size: int, rng: np.random.Generator, dark: bool) -> np.ndarray:
     v = (0.1, 0.3) if dark else (0.45, 0.9)
     base = _hsv(rng, (0.0, 1.0), (0.0, 0.45), v)
-    peel = T._noise(rng, size, rng.uniform(60, 140), octaves=2, res=size // 2)
-    shade = T._shade(peel, 0.08, rng.uniform(0, 2 * np.pi))
-    return T._tint(T._fill(size, base), T._noise(rng, size, 2.0), 0.1) * shade[..., None]
+    peel = T.noise_field(rng, size, rng.uniform(60, 140), octaves=2, res=size // 2)
+    shade = T.shade(peel, 0.08, rng.uniform(0, 2 * np.pi))
+    return T.tint(T.fill(size, base), T.noise_field(rng, size, 2.0), 0.1) * shade[..., None]
 
 
 def _cloth(size: int, rng: np.random.Generator, dark: bool) -> np.ndarray:
-    u, v = T._rotated(size, rng.uniform(-0.3, 0.3))
+    u, v = T.rotated(size, rng.uniform(-0.3, 0.3))
     n = rng.uniform(80, 160)
     warp = np.abs(np.sin(_F32(np.pi * n) * u))
     weft = np.abs(np.sin(_F32(np.pi * n) * v))
-    over = T._parity(np.floor(u * _F32(n)) + np.floor(v * _F32(n)))
+    over = T.parity(np.floor(u * _F32(n)) + np.floor(v * _F32(n)))
     thread = np.sqrt(weft + (warp - weft) * over)
-    fibre = T._noise(rng, size, rng.uniform(20, 40), octaves=2)
+    fibre = T.noise_field(rng, size, rng.uniform(20, 40), octaves=2)
     val = (0.06, 0.22) if dark else (0.3, 0.8)
     base = _hsv(rng, (0.0, 1.0), (0.05, 0.5), val)
-    return T._tint(T._fill(size, base), thread * _F32(0.7) + fibre * _F32(0.3), 0.35)
+    return T.tint(T.fill(size, base), thread * _F32(0.7) + fibre * _F32(0.3), 0.35)
 
 
 _GENERATORS = {
@@ -181,7 +182,7 @@ def surface_texture(kind: str, size: int, rng: np.random.Generator) -> np.ndarra
     if gen is None:
         raise ValueError(f"unknown surface {kind!r}; expected one of {', '.join(SURFACE_KINDS)}")
     rgb = np.ascontiguousarray(np.clip(gen(size, rng), 0.0, 1.0), dtype=_F32)
-    return T._finish(rgb, rng)
+    return T.finish(rgb, rng)
 
 
 def _main(argv: list[str] | None = None) -> int:
