@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .closing import close_regions_apart
+
 # --- step 1 / 6: closing --------------------------------------------------------------------------------
 
 
@@ -519,7 +521,7 @@ def part_regions(
         if not c.is_full:
             hit &= in_hsv_range(plane(c.space), c.hue, c.saturation, c.value)
         if kernel is not None:
-            hit = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool) & free
+            hit = close_regions_apart(hit, kernel, min_area) & free
         p = (priors or {}).get(r.part, {})
         key = None
         if r.key is not None:
