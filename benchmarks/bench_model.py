@@ -136,7 +136,7 @@ def _run_child(name: str) -> dict:
 def train_child() -> None:
     """Training throughput: median of 3 steps (after 1) of batch 2 synthetic 480 x 480 scenes, default network.
 
-    The step is forward (all seven losses) + backward + AdamW, as ``model.engine`` does per step; the peak
+    The step is forward (all seven losses) + backward + AdamW, as ``model.engine.loop`` does per step; the peak
     resident set is this process's (network, optimiser state, activations of one batch). Where the training
     room's benchmark exists (``benchmarks.bench_train._step_fn``), its step of the shipped default config
     (configs/default.toml: the engine's optimiser, that config's input size and batch) is timed instead.

@@ -23,7 +23,7 @@ CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 def _step_fn(config, device):
     from model import EfficientPPS
-    from model.engine import build_optimizer
+    from model.engine.optim import build_optimizer
     from model.synthetic import synthetic_scene
     from model.targets import targets_from_label_map
 

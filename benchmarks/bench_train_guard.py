@@ -10,7 +10,7 @@ last accepted one, so that a silent change to what the network learns is seen th
   CLI in subprocesses, as ``make train`` runs them). Its curve moves with the training code and with the
   capture and the labels; the share of label pixels that differ from the frozen reference says which.
 
-Each run is ``model.engine.train`` with ``configs/default.toml`` and :data:`OVERRIDES` (30 steps, a log row
+Each run is ``model.engine.loop.train`` with ``configs/default.toml`` and :data:`OVERRIDES` (30 steps, a log row
 per step, one validation image) at 2 torch threads, pretrained backbone as in the config; the curve is the
 per-step total and named losses of the run's ``log.csv``. Verdict per curve: ``same`` (every value within
 :data:`TOLERANCE` of the accepted one), ``moved`` (with the first step that differs and the largest
@@ -38,7 +38,8 @@ import numpy as np
 import torch
 
 from model.data import items, read_meta
-from model.engine import LOSS_NAMES, train
+from model.engine.log import LOSS_NAMES
+from model.engine.loop import train
 from monitorgen.errors import MonitorgenError
 from monitorgen.io import read_image, read_json, write_json
 

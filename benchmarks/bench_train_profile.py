@@ -35,7 +35,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 
 from model.data import TrainSet, collate
 from model.efficientpps import EfficientPPS
-from model.engine import build_optimizer
+from model.engine.optim import build_optimizer
 from model.losses import PartLoss
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map

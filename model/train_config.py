@@ -80,7 +80,7 @@ class TrainConfig:
             docs/training.md, "Configs over training seeds").
         ema_decay: keep an exponential moving average of the weights with this decay (0: off; e.g. 0.98, a
             window of about 50 steps); validation, ``checkpoint_best.pt`` and the final network use it
-            (:mod:`model.ema`).
+            (:mod:`model.engine.ema`).
         ema_tau_steps: the average's ramp: its decay rises as ``ema_decay (1 - exp(-step / ema_tau_steps))``.
         part_lovasz_weight: factor of a Lovasz-softmax term (IoU surrogate per present part class, pixels
             pooled over the batch) added to the part loss; 1.0 (default); 0: off.

@@ -448,7 +448,7 @@ def train(dataset_dir, out, config_file, overrides, resume, no_progress):
     """Train EfficientPPS on a dataset's train split, validating on its val split (torchrun-ready)."""
     import os
 
-    from model.engine import train as run_training
+    from model.engine.loop import train as run_training
 
     result = run_training(dataset_dir, out, config_file, overrides, resume, progress=not no_progress)
     if int(os.environ.get("RANK", "0")) == 0:  # under torchrun, one summary line

@@ -8,7 +8,7 @@
 
 Owns only the orchestration; every stage is a call into the component's public function
 (:func:`monitorgen.capture.run_capture`, :func:`monitorgen.dataset.build_dataset`,
-:func:`monitorgen.quality.run_quality`, :func:`model.engine.train`, :func:`monitorgen.testsets.run_testsets`,
+:func:`monitorgen.quality.run_quality`, :func:`model.engine.loop.train`, :func:`monitorgen.testsets.run_testsets`,
 :func:`monitorgen.evaluate.evaluate`), wrapped in a reusable step function here so later steps chain after them.
 Every stage resumes: re-running the demo redoes nothing that is complete (the training is reused while its
 config and dataset are unchanged, and trained anew when either changed). Same seed, same output on a CPU.
@@ -98,14 +98,15 @@ def _sha256(path: Path) -> str:
 
 
 def demo_train(dataset: Path, run: Path, config_path: Path = DEMO_CONFIG, progress: bool = True) -> tuple[dict, bool]:
-    """Train ``config_path`` on ``dataset`` into the run folder ``run`` with :func:`model.engine.train`.
+    """Train ``config_path`` on ``dataset`` into the run folder ``run`` with :func:`model.engine.loop.train`.
 
     Returns (the run's ``val_scores.json``, whether a finished run was reused). ``RUN.inputs.json`` beside the
     run folder records what it was trained from (the resolved config's TOML and the dataset.json's SHA-256):
     the same inputs and a finished run -> reused; an unfinished one -> resumed (``--resume``); other inputs ->
     the run folder is removed and trained anew (as ``make train`` does when its inputs changed).
     """
-    from model.engine import RunPaths, read_scores, train
+    from model.engine.loop import train
+    from model.engine.run_folder import RunPaths, read_scores
     from model.train_config import load_config
 
     config = load_config(config_path)  # one-line error for a bad file, before anything is written

@@ -163,7 +163,7 @@ def test_train_guard_verdicts_same_moved_and_no_reference():
 
 
 def test_train_guard_reads_the_engines_log_csv_train_rows_by_step(tmp_path):
-    from model.engine import Log, log_columns
+    from model.engine.log import Log, log_columns
     from monitorgen.taxonomy import default_taxonomy
 
     log = Log(tmp_path / "log.csv", None, log_columns(default_taxonomy()))

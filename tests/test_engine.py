@@ -14,7 +14,9 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from model.engine import lr_factor, train
+from model.engine.ema import WeightEMA
+from model.engine.loop import train
+from model.engine.optim import lr_factor
 from model.export import checkpoint
 from monitorgen.cli import main
 
@@ -244,8 +246,6 @@ def test_weight_average_is_validated_and_saved_and_resumes_exactly(tiny_dataset,
 
 
 def test_weight_average_follows_its_formula():
-    from model.ema import WeightEMA
-
     net = torch.nn.Linear(2, 1)
     ema = WeightEMA(net, decay=0.9, tau_steps=2.0)
     start = net.weight.detach().clone()

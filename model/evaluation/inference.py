@@ -4,7 +4,7 @@
 back as it was afterwards), each of the first ``max_images`` images of an :class:`model.data.EvalSet` through
 it with one fusion variant, its output as a label map (:func:`model.targets.to_label_map`) into
 ``evaluator.process`` with the image's ground truth, then ``evaluator.summarize()``. This is the training's
-validation (:class:`model.evaluation.val_scores.ValScores`, called by :mod:`model.engine`). Owns the pass only;
+validation (:class:`model.evaluation.val_scores.ValScores`, called by :mod:`model.engine.loop`). Owns the pass only;
 draws no random numbers itself.
 """
 

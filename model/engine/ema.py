@@ -1,4 +1,5 @@
-"""An exponential moving average of the network's weights (ultralytics' ``ModelEMA``, detectron2's model EMA).
+"""The training's weight average: an exponential moving average of the network's weights (ultralytics'
+``ModelEMA``, detectron2's model EMA).
 
 After optimiser step t = 1, 2, ... every floating-point parameter and buffer w of the network moves its average
 
@@ -8,7 +9,7 @@ so the average starts at the current weights (d_t ~ 0 while t << tau) and ends a
 1 / (1 - d) steps; integer buffers are copied. A few hundred CPU steps end on a noisy last step: the average
 lies nearer the minimum than any one step does, which is why validation, ``checkpoint_best.pt`` and the final
 network use it (:meth:`WeightEMA.applied`), and ``checkpoint_last.pt`` stores it for an exact resume.
-This module owns the average only; the engine decides when to update and apply it.
+This module owns the average only; the loop (:mod:`model.engine.loop`) decides when to update and apply it.
 """
 
 from __future__ import annotations
