@@ -46,7 +46,7 @@ def test_a_closing_fills_specks_and_notches_but_keeps_two_regions_apart():
     n, comp = cv2.connectedComponents(out.view(np.uint8), connectivity=8)
     assert n - 1 == 2
     assert out[18, 20] and out[15, 10]  # the speck and the notch filled
-    assert (out[m]).all() and not out[:, 30:33].any()  # every candidate kept, the gap left open
+    assert out[m].all() and not out[:, 31].any()  # every candidate kept, the gap split down its middle
     # a region below min_area is a speck: it may join (the plain closing's answer)
     small = m.copy()
     small[10:30, 33:53] = False

@@ -13,11 +13,11 @@ serves both at every image and object size, so the closing itself keeps regions 
 Definition: let ``R_1 .. R_n`` be the 8-connected regions of the candidates ``X`` holding at least
 ``min_area`` pixels (smaller ones are specks). A region of ``close(X)`` that holds at most one ``R_i`` is
 kept whole: the plain closing. One that holds two or more is shared out: each of its pixels goes to the
-``R_i`` it reaches first by 8-connected steps within ``close(X)`` (a geodesic Voronoi partition grown one
-ring per step; a pixel two regions reach in the same step, or that touches a pixel joining another in the
-same step, goes to none), and each share keeps the closing of its own candidates (its ``R_i`` and the
-specks it took), ``close(X ∩ V_i) ∩ V_i``. The shares never touch, so the regions stay apart, and the
-gap between them stays as open as the candidates left it.
+``R_i`` nearest it (a distance transform's labels), and a pixel of no ``R_i`` is dropped where one of its 8
+neighbours in that region lies in another share. No kept pixel then touches a kept pixel of another share
+(two ``R_i`` never touch), so the regions stay apart, each with the specks and the half of the gap
+nearest it. Step 8 uses it for the parts its priors judge; a part taken by size alone (the largest
+region of its colour, or all of them) keeps the plain closing, which joins its colour's fragments.
 """
 
 from __future__ import annotations
@@ -34,51 +34,46 @@ def close_regions_apart(hit: np.ndarray, kernel: np.ndarray | None, min_area: in
     if kernel is None or not hit.any():
         return hit
     hit8 = hit.view(np.uint8) if hit.dtype == bool else hit.astype(np.uint8)
-    closed = cv2.morphologyEx(hit8, cv2.MORPH_CLOSE, kernel).astype(bool)
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(hit8, connectivity=8)
-    big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= max(1, min_area)) + 1
+    closed = cv2.morphologyEx(hit8, cv2.MORPH_CLOSE, kernel).view(bool)
+    # Labels without statistics (several times faster than with them on these masks), areas counted.
+    n, comp = cv2.connectedComponentsWithAlgorithm(hit8, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    m, joined_comp = cv2.connectedComponentsWithAlgorithm(closed.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_BBDT)
+    if m == n:  # every closed region holds one of the candidates' (the kernel is symmetric): none joined
+        return closed
+    big = np.flatnonzero(np.bincount(comp.ravel(), minlength=n)[1:] >= max(1, min_area)) + 1
     if len(big) < 2:
         return closed
-    _, joined_comp = cv2.connectedComponents(closed.view(np.uint8), connectivity=8)
-    # Each raw region lies in one closed region: the closed regions that hold two or more big ones.
+    # Each candidate region lies in one closed region: the closed regions that hold two big ones.
     closed_of = np.zeros(n, np.int32)
-    closed_of[comp[hit]] = joined_comp[hit]
-    ids, counts = np.unique(closed_of[big], return_counts=True)
+    closed_of[comp.ravel()] = joined_comp.ravel()
+    closed_of = closed_of[big]
+    ids, counts = np.unique(closed_of, return_counts=True)
     welded = ids[counts >= 2]
     if not len(welded):
         return closed
-    inside = np.isin(joined_comp, welded)
+    table = np.zeros(m, bool)
+    table[welded] = True
+    inside = table[joined_comp]
     x, y, w, h = cv2.boundingRect(inside.view(np.uint8))
     win = (slice(max(0, y - 1), y + h + 1), slice(max(0, x - 1), x + w + 1))
     is_big = np.zeros(n, bool)
     is_big[big] = True
-    comp_w, inside_w, hit_w = comp[win], inside[win], hit[win]
-    share = _shares(np.where(inside_w & is_big[comp_w], comp_w, 0).astype(np.float32), inside_w, n)
     out = closed.copy()
-    out_w = out[win]
-    out_w &= ~inside_w
-    for i in np.unique(share[share > 0]):
-        v = share == i
-        out_w |= cv2.morphologyEx((hit_w & v).view(np.uint8), cv2.MORPH_CLOSE, kernel).view(bool) & v
+    out[win] &= ~_borders(comp[win], is_big, inside[win], n)
     return out
 
 
-def _shares(label: np.ndarray, inside: np.ndarray, n: int) -> np.ndarray:
-    """The geodesic Voronoi partition of ``inside`` among the regions of ``label`` (float32 ids below ``n``,
-    exact below 2**24; 0 elsewhere): each pixel's region id, 0 where two meet (see the module's docstring)."""
-    none = np.float32(n)
-    todo = inside & (label == 0)
-
-    def spread() -> tuple[np.ndarray, np.ndarray]:  # highest and lowest label among each pixel's 3 x 3
-        return cv2.dilate(label, _RING), cv2.erode(np.where(label > 0, label, none), _RING)
-
-    while True:
-        hi, lo = spread()
-        front = todo & (hi > 0)
-        if not front.any():
-            return label
-        one = front & (hi == lo)
-        label[one] = hi[one]
-        hi, lo = spread()
-        label[one & (hi != lo)] = 0  # joined one region next to a pixel that joined another in this step
-        todo &= ~front
+def _borders(comp: np.ndarray, is_big: np.ndarray, inside: np.ndarray, n: int) -> np.ndarray:
+    """The pixels of ``inside`` on the borders of its partition among the big regions (``is_big[comp]``):
+    each pixel's share is the region nearest it (a distance transform's labels); a pixel none of them
+    holds is dropped when a neighbour inside lies in another share (see the module's docstring)."""
+    seeds = inside & is_big[comp]
+    # DIST_LABEL_CCOMP labels the seeds' connected pieces; each piece lies in one region (read at its pixels).
+    _, piece = cv2.distanceTransformWithLabels((~seeds).view(np.uint8), cv2.DIST_L2, 5,
+                                               labelType=cv2.DIST_LABEL_CCOMP)
+    region = np.zeros(int(piece.max()) + 1, np.float32)  # region ids < n: exact in float32 below 2**24
+    region[piece[seeds]] = comp[seeds]
+    share = np.where(inside, region[piece], np.float32(0))
+    hi = cv2.dilate(share, _RING)
+    lo = cv2.erode(np.where(inside, share, np.float32(n)), _RING)
+    return inside & ~seeds & ((hi != share) | (lo != share))

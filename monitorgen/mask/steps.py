@@ -520,18 +520,21 @@ def part_regions(
         hit = (alpha >= r.alpha[0]) & (alpha <= r.alpha[1]) & free
         if not c.is_full:
             hit &= in_hsv_range(plane(c.space), c.hue, c.saturation, c.value)
-        if kernel is not None:
-            hit = close_regions_apart(hit, kernel, min_area) & free
         p = (priors or {}).get(r.part, {})
         key = None
         if r.key is not None:
             k = r.key.colour
             key = in_hsv_range(plane(k.space), k.hue, k.saturation, k.value) & object_mask
-        if r.select == "largest" and r.outline == "any" and key is None and not p:
+        by_size = r.select in ("largest", "all") and r.outline == "any" and key is None and not p
+        if kernel is not None and by_size:  # a part taken by size: its colour's fragments join
+            hit = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool) & free
+        elif kernel is not None:  # a region its priors judge must not borrow another's (.closing)
+            hit = close_regions_apart(hit, kernel, min_area) & free
+        if by_size and r.select == "largest":
             hit = largest_region(hit)
             if hit.sum() < min_area:
                 hit[:] = False
-        elif r.select == "all" and r.outline == "any" and key is None and not p:
+        elif by_size:
             if min_area > 0 and hit.any():
                 comp, _ = object_masks(hit, min_area)
                 hit = comp > 0
