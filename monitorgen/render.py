@@ -11,7 +11,7 @@ capture on the images this returns.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Iterator, Self
 
 import mujoco
 import numpy as np
@@ -32,8 +32,34 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
         raise MonitorgenError(gl_error_message(e)) from None
 
 
+def scene_option(groups: tuple[int, ...]) -> mujoco.MjvOption:
+    """Drawing options that show the geoms of ``groups`` only, and no sites."""
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 0
+    for group in groups:
+        opt.geomgroup[group] = 1
+    opt.sitegroup[:] = 0
+    return opt
+
+
 class RenderPasses:
-    """The three passes of a ``mujoco.Renderer`` held as ``self._renderer``, shared by both renderers below."""
+    """The three passes of a ``mujoco.Renderer`` held as ``self._renderer``, shared by both renderers below,
+    and its life: opened for a model at one image size (:meth:`_open`), closed by :meth:`close` or a ``with``."""
+
+    def _open(self, model: mujoco.MjModel, height: int, width: int, shadows: bool) -> None:
+        self.model = model
+        self.height, self.width = height, width
+        self._renderer = make_renderer(model, height, width)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def rgb(self) -> np.ndarray:
         """H x W x 3 uint8 of the current scene."""
@@ -69,18 +95,9 @@ class SceneRenderer(RenderPasses):
 
     def __init__(self, scene: BuiltScene, height: int, width: int, shadows: bool = True) -> None:
         self.scene = scene
-        self.model = scene.model
-        self.height, self.width = height, width
-        self._renderer = make_renderer(scene.model, height, width)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
-        self._options = {}
-        for hide_films in (False, True):
-            opt = mujoco.MjvOption()
-            opt.geomgroup[:] = 0
-            for group in (CELL_GROUP, ARM_GROUP, OBJECT_GROUP) + (() if hide_films else (FILM_GROUP,)):
-                opt.geomgroup[group] = 1
-            opt.sitegroup[:] = 0
-            self._options[hide_films] = opt
+        self._open(scene.model, height, width, shadows)
+        solid = (CELL_GROUP, ARM_GROUP, OBJECT_GROUP)
+        self._options = {False: scene_option(solid + (FILM_GROUP,)), True: scene_option(solid)}  # by hide_films
         self._texture_size = int(np.prod(scene.screen.texture_shape))
         self.reference_light = self._calibrate()
         """Ambient + diffuse light on the lit screen centre (see :meth:`set_screen_emission`)."""
@@ -179,15 +196,6 @@ class SceneRenderer(RenderPasses):
         alphas = (alpha_of_geom[front_segmentation + 1], alpha_of_geom[mid_seg + 1], np.ones_like(back_depth))
         return (front_depth, mid_depth, back_depth), alphas
 
-    def close(self) -> None:
-        self._renderer.close()
-
-    def __enter__(self) -> "SceneRenderer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
 
 def intrinsics(model: mujoco.MjModel, camera_id: int, height: int, width: int) -> np.ndarray:
     """The pinhole matrix K of a MuJoCo camera: :func:`monitorgen.geometry.intrinsics` of its vertical field
@@ -226,28 +234,12 @@ class CameraRenderer(RenderPasses):
 
     def __init__(self, model: mujoco.MjModel, height: int, width: int, groups: tuple[int, ...] = (0, 1, 2, 3),
                  shadows: bool = True) -> None:
-        self.model = model
-        self.height, self.width = height, width
         self.groups = tuple(groups)
-        self._renderer = make_renderer(model, height, width)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        self._open(model, height, width, shadows)
 
     def update(self, data: mujoco.MjData, camera: int | str, hidden: tuple[int, ...] = ()) -> None:
-        opt = mujoco.MjvOption()
-        opt.geomgroup[:] = 0
-        for group in self.groups:
-            opt.geomgroup[group] = group not in hidden
-        opt.sitegroup[:] = 0
-        self._renderer.update_scene(data, camera=camera, scene_option=opt)
-
-    def close(self) -> None:
-        self._renderer.close()
-
-    def __enter__(self) -> "CameraRenderer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        shown = tuple(group for group in self.groups if group not in hidden)
+        self._renderer.update_scene(data, camera=camera, scene_option=scene_option(shown))
 
 
 @contextmanager

@@ -372,13 +372,29 @@ def _film(table: Mapping[str, Any], where: str) -> bool:
     return film
 
 
+def _entry(table: Any, array: str, index: int, keys: set[str], where: str, label: str) -> tuple[str, str]:
+    """One table of the array ``array`` (models, geoms, meshes) checked: a table, named, no unknown key. Returns its
+    name and ``label`` with the name, the place its later messages start with."""
+    if not isinstance(table, Mapping):
+        raise MonitorgenError(f"{where}: {array}[{index}] must be a table")
+    name = _name(table.get("name"), f"{array}[{index}] name", where)
+    w = f"{label} {name!r}"
+    _no_unknown(table, keys, w)
+    return name, w
+
+
+def _geom_part(g: Mapping[str, Any], name: str, kind: str, size: tuple[float, ...], cls: str, taxonomy: Taxonomy,
+               materials: dict[str, Look], w: str, mesh: MeshShape | None = None) -> GeomPart:
+    """The GeomPart of a geom or mesh table, from the keys both have: pose (pos, quat), look, part id, film."""
+    pos = _vector(g.get("pos", [0.0, 0.0, 0.0]), 3, "pos", w)
+    quat = _quat(g.get("quat", list(IDENTITY)), w)
+    return GeomPart(name, kind, size, pos, _look(g, materials, w), quat=quat, part=_part(g, cls, taxonomy, w),
+                    film=_film(g, w), mesh=mesh)
+
+
 def _model(m: Any, index: int, taxonomy: Taxonomy, materials: dict[str, Look], base: Path,
            where: str) -> tuple[ObjectAsset, int]:
-    if not isinstance(m, Mapping):
-        raise MonitorgenError(f"{where}: models[{index}] must be a table")
-    name = _name(m.get("name"), f"models[{index}] name", where)
-    w = f"{where}: model {name!r}"
-    _no_unknown(m, MODEL_KEYS, w)
+    name, w = _entry(m, "models", index, MODEL_KEYS, where, f"{where}: model")
     cls = m.get("class")
     if cls not in taxonomy.things:
         kind = "a stuff class" if cls in taxonomy.stuff else "an unknown class"
@@ -416,11 +432,7 @@ def _model(m: Any, index: int, taxonomy: Taxonomy, materials: dict[str, Look], b
 
 
 def _geom(g: Any, j: int, cls: str, taxonomy: Taxonomy, materials: dict[str, Look], where: str) -> GeomPart:
-    if not isinstance(g, Mapping):
-        raise MonitorgenError(f"{where}: geoms[{j}] must be a table")
-    name = _name(g.get("name"), f"geoms[{j}] name", where)
-    w = f"{where}, geom {name!r}"
-    _no_unknown(g, GEOM_KEYS, w)
+    name, w = _entry(g, "geoms", j, GEOM_KEYS, where, f"{where}, geom")
     kind = g.get("kind")
     if kind not in SIZE_LENGTHS:
         raise MonitorgenError(f"{w}: kind must be one of {', '.join(SIZE_LENGTHS)}, got {kind!r}")
@@ -429,19 +441,12 @@ def _geom(g: Any, j: int, cls: str, taxonomy: Taxonomy, materials: dict[str, Loo
     size = _vector(g["size"], SIZE_LENGTHS[kind], f"size of a {kind}", w)
     if min(size) <= 0:
         raise MonitorgenError(f"{w}: size {list(size)} must be positive")
-    pos = _vector(g.get("pos", [0.0, 0.0, 0.0]), 3, "pos", w)
-    quat = _quat(g.get("quat", list(IDENTITY)), w)
-    return GeomPart(name, kind, size, pos, _look(g, materials, w), quat=quat, part=_part(g, cls, taxonomy, w),
-                    film=_film(g, w))
+    return _geom_part(g, name, kind, size, cls, taxonomy, materials, w)
 
 
 def _mesh(g: Any, j: int, cls: str, taxonomy: Taxonomy, materials: dict[str, Look], base: Path,
           where: str) -> GeomPart:
-    if not isinstance(g, Mapping):
-        raise MonitorgenError(f"{where}: meshes[{j}] must be a table")
-    name = _name(g.get("name"), f"meshes[{j}] name", where)
-    w = f"{where}, mesh {name!r}"
-    _no_unknown(g, MESH_KEYS, w)
+    name, w = _entry(g, "meshes", j, MESH_KEYS, where, f"{where}, mesh")
     if not isinstance(g.get("file"), str) or not g["file"]:
         raise MonitorgenError(f"{w}: file is required (an .obj or .stl path relative to the object-set file)")
     scale = g.get("scale", 1.0)
@@ -457,10 +462,7 @@ def _mesh(g: Any, j: int, cls: str, taxonomy: Taxonomy, materials: dict[str, Loo
     from .meshes import read_mesh
 
     shape = read_mesh(base / g["file"], group, scale, w)
-    pos = _vector(g.get("pos", [0.0, 0.0, 0.0]), 3, "pos", w)
-    quat = _quat(g.get("quat", list(IDENTITY)), w)
-    return GeomPart(name, "mesh", (), pos, _look(g, materials, w), quat=quat, part=_part(g, cls, taxonomy, w),
-                    film=_film(g, w), mesh=shape)
+    return _geom_part(g, name, "mesh", (), cls, taxonomy, materials, w, mesh=shape)
 
 
 def _compile(asset: ObjectAsset, where: str) -> None:
