@@ -46,6 +46,11 @@ def _echo_label_report(out: Path, report, no_quality: bool, suffix: str = "") ->
         click.echo(format_table(run_quality(out)))
 
 
+# Options that mean the same in every command that takes them, one decorator each.
+_IMAGE_SIZE = click.option("--size", type=int, default=480, show_default=True, help="Image side in pixels (square).")
+_SEED = click.option("--seed", type=int, default=0, show_default=True, help="Seed: same seed, same bytes.")
+
+
 # --- commands are added below, one per verb -------------------------------------------------------
 
 
@@ -55,8 +60,8 @@ def _echo_label_report(out: Path, report, no_quality: bool, suffix: str = "") ->
               help="Capture folder to write (re-running the same command resumes).")
 @click.option("--poses", type=int, default=20, show_default=True, help="Camera poses (viewpoint + objects).")
 @click.option("--textures", type=int, default=4, show_default=True, help="Textured frames per pose.")
-@click.option("--size", type=int, default=480, show_default=True, help="Image side in pixels (square).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed: same seed, same bytes.")
+@_IMAGE_SIZE
+@_SEED
 @click.option("--overlap", is_flag=True, help="Let objects overlap (stacked).")
 @click.option("--texture-dir", type=click.Path(path_type=Path), default=None,
               help="Folder of images (e.g. dtd/images) instead of the generated DTD-like textures.")
@@ -339,8 +344,8 @@ def seeds(evals, testset, markdown_out):
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path),
               help="Root folder of the test sets: OUT/D1..D4 (dataset folders) and OUT/testsets.json; re-running resumes.")
 @click.option("--images", type=int, default=50, show_default=True, help="Images per set.")
-@click.option("--size", type=int, default=480, show_default=True, help="Image side in pixels (square).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed: same seed, same bytes.")
+@_IMAGE_SIZE
+@_SEED
 @click.option("--sets", default="D1,D2,D3,D4", show_default=True,
               help="Comma-separated sets: D1 tabletop, D2 tabletop with overlaps, D3 drawer, D4 drawer with overlaps.")
 @click.option("--clean", is_flag=True, help="No camera realism (noise, exposure, blur, JPEG).")
@@ -412,7 +417,7 @@ def grasp(out, checkpoint, perception, scene_kind, depth, poses, seed, trials, s
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path),
               help="Composite dataset to write: DATASET's images plus the composites (re-running resumes).")
 @click.option("--count", type=int, default=43, show_default=True, help="Composites added to the train split.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed: same seed, same bytes.")
+@_SEED
 @click.option("--objects", type=(int, int), default=(1, 2), show_default=True, help="Objects pasted per composite (min max).")
 @click.option("--overlap", type=(float, float), default=(0.1, 0.4), show_default=True,
               help="Target share of a pasted object over the objects below it (min max).")
