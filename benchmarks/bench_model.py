@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from benchmarks.results import write_results
-from benchmarks.timing import median_seconds
+from benchmarks.timing import median_seconds, rounds
 
 SIZE = 480
 THREADS = 2
@@ -33,20 +33,6 @@ AGREEMENT_IMAGES = int(os.environ.get("BENCH_AGREEMENT_IMAGES", "50"))
 
 def _params(module: torch.nn.Module) -> float:
     return sum(p.numel() for p in module.parameters()) / 1e6
-
-
-def _rounds(fns: dict, rounds: int, warmup: int) -> dict:
-    """Milliseconds of each function per round, the functions interleaved within every round."""
-    for _ in range(warmup):
-        for fn in fns.values():
-            fn()
-    times: dict = {key: [] for key in fns}
-    for _ in range(rounds):
-        for key, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            times[key].append(1000 * (time.perf_counter() - t0))
-    return times
 
 
 def main() -> None:
@@ -80,7 +66,7 @@ def main() -> None:
         for cl in (True, False):
             fns[("backbone", cl)] = lambda cl=cl: nets[cl].backbone(inputs[cl])
             fns[("full", cl)] = lambda cl=cl: nets[cl](image, fusion="M_P")
-        times = _rounds(fns, rounds=9, warmup=2)
+        times = rounds(fns, 9, warmup=2)
         rows = {}
         for cl in (True, False):
             backbone_ms, full_ms = np.median(times[("backbone", cl)]), np.median(times[("full", cl)])
@@ -106,7 +92,7 @@ def main() -> None:
               f"max): {ms:6.1f} ms = {1000 / ms:4.1f} Hz")
         b0 = Backbone("efficientnet_b0", pretrained=False).eval().to(memory_format=torch.channels_last)
         x = batch.tensors.contiguous(memory_format=torch.channels_last)
-        pair = _rounds({"b0": lambda: b0(x), "lite0": lambda: nets[True].backbone(x)}, rounds=9, warmup=2)
+        pair = rounds({"b0": lambda: b0(x), "lite0": lambda: nets[True].backbone(x)}, 9, warmup=2)
         ratio = np.median(np.array(pair["b0"]) / np.array(pair["lite0"]))
         print(f"backbone choice (channels_last): efficientnet_b0 {np.median(pair['b0']):.1f} ms vs "
               f"efficientnet_lite0 {np.median(pair['lite0']):.1f} ms (b0 / lite0 = {ratio:.2f})")

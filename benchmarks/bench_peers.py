@@ -23,13 +23,13 @@ efficientpps / backbone <= 1.5.
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from benchmarks.results import write_results
+from benchmarks.timing import rounds
 
 SIZE = 480
 THREADS = int(os.environ.get("BENCH_PEERS_THREADS", "2"))
@@ -66,20 +66,6 @@ def maskrcnn():
     from torchvision.models.detection import maskrcnn_resnet50_fpn
 
     return maskrcnn_resnet50_fpn(weights=None, weights_backbone=None, min_size=SIZE, max_size=SIZE).eval()
-
-
-def rounds(fns: dict, n: int, warmup: int = 2) -> dict:
-    """Milliseconds of each function per round, the functions interleaved within every round."""
-    for _ in range(warmup):
-        for fn in fns.values():
-            fn()
-    times: dict = {key: [] for key in fns}
-    for _ in range(n):
-        for key, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            times[key].append(1000 * (time.perf_counter() - t0))
-    return times
 
 
 def ratio(times: dict, a: str, b: str) -> float | None:

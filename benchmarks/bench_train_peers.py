@@ -35,9 +35,10 @@ import torch
 import torch.nn.functional as F
 from torchvision.models.detection import maskrcnn_resnet50_fpn
 
-from benchmarks.bench_peers import INSTALL, ratio, rounds
+from benchmarks.bench_peers import INSTALL, ratio
 from benchmarks.results import write_results
 from benchmarks.bench_train_profile import DEFAULT_CONFIG, DEFAULT_DATASET, Step, batch_from
+from benchmarks.timing import rounds
 from model.train_config import TrainConfig, load_config
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 

@@ -1,4 +1,4 @@
-"""Shared timing helper: the median of repeated runs after warm-up."""
+"""Shared timing helpers: the median of repeated runs after warm-up, and interleaved rounds of several functions."""
 
 from __future__ import annotations
 
@@ -17,3 +17,18 @@ def median_seconds(fn: Callable[[], object], repeats: int = 7, warmup: int = 1) 
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def rounds(fns: dict, n: int, warmup: int = 2) -> dict:
+    """Milliseconds of each function per round over ``n`` rounds after ``warmup`` untimed ones, the functions
+    interleaved within every round (so that drift in the machine's load hits all of them alike)."""
+    for _ in range(warmup):
+        for fn in fns.values():
+            fn()
+    times: dict = {key: [] for key in fns}
+    for _ in range(n):
+        for key, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[key].append(1000 * (time.perf_counter() - t0))
+    return times

@@ -10,11 +10,12 @@ import torch
 
 import benchmarks.__main__ as bench_main
 from benchmarks.bench_mask import time_captures
-from benchmarks.bench_peers import ratio, rounds
+from benchmarks.bench_peers import ratio
 from benchmarks.bench_train_peers import (EfficientPPSStep, changed_fraction, failures, maskrcnn_step, maskrcnn_targets,
                                           thing_classes, trainable, yolo_batch)
 from benchmarks.results import write_results
 from benchmarks.bench_train_profile import DEFAULT_CONFIG, DEFAULT_VARIANTS, Step, _parse_variant, batch_from, split_overrides
+from benchmarks.timing import rounds
 from benchmarks import bench_train_guard as guard_mod
 from model.train_config import load_config
 
