@@ -15,17 +15,15 @@ import colorsys
 import cv2
 import numpy as np
 
-from .noise import noise_field
-
-_F32 = np.float32
+from .noise import F32, noise_field
 
 
 def hsv(h: float, s: float, v: float) -> np.ndarray:
     """An RGB triple (float32 in [0, 1]) of hue ``h`` (taken modulo 1), saturation and value (clipped)."""
-    return np.array(colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1))), _F32)
+    return np.array(colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1))), F32)
 
 
-_LIGHTNESS = np.array([0.3, 0.6, 0.1], _F32)
+_LIGHTNESS = np.array([0.3, 0.6, 0.1], F32)
 
 
 PALETTE_SCHEMES = ("blue", "dark", "blue_dark", "analogous", "complementary", "earth", "grey", "vivid")
@@ -69,10 +67,10 @@ def palette(rng: np.random.Generator, n: int, min_contrast: float = 0.2) -> np.n
         # keep the pattern visible: spread the lightness of a flat palette around its mean (dark stays dark)
         half = min_contrast / 2
         centre = float(np.clip(lum.mean(), half + 0.02, 0.98 - half))
-        targets = np.empty(n, _F32)
+        targets = np.empty(n, F32)
         targets[np.argsort(lum)] = np.linspace(centre - half, centre + half, n)
         pal = np.clip(pal + (targets - lum)[:, None], 0.0, 1.0)
-    return pal.astype(_F32)
+    return pal.astype(F32)
 
 
 def by_lightness(pal: np.ndarray) -> np.ndarray:
@@ -84,7 +82,7 @@ def ramp(t: np.ndarray, pal: np.ndarray) -> np.ndarray:
     """Map a [0, 1] field through a piecewise-linear colour ramp of the palette (a 256-entry LUT)."""
     x = np.linspace(0.0, 1.0, 256)
     stops = np.linspace(0.0, 1.0, len(pal))
-    lut = np.stack([np.interp(x, stops, pal[:, c]) for c in range(3)], axis=1).astype(_F32)
+    lut = np.stack([np.interp(x, stops, pal[:, c]) for c in range(3)], axis=1).astype(F32)
     return apply_lut(t, lut)
 
 
@@ -101,7 +99,7 @@ def apply_lut(t: np.ndarray, lut: np.ndarray) -> np.ndarray:
 
 def pick(index: np.ndarray, colours: np.ndarray) -> np.ndarray:
     """Colour per integer index (taken modulo the number of colours)."""
-    lut = np.zeros((256, 3), _F32)
+    lut = np.zeros((256, 3), F32)
     lut[:] = colours[np.arange(256) % len(colours)]
     idx = (np.asarray(index).astype(np.int32) % len(colours)).astype(np.uint8)
     return cv2.LUT(cv2.merge([idx, idx, idx]), lut.reshape(1, 256, 3))
@@ -110,36 +108,36 @@ def pick(index: np.ndarray, colours: np.ndarray) -> np.ndarray:
 def mix(a, b, m: np.ndarray) -> np.ndarray:
     """``a`` where m = 0, ``b`` where m = 1 (a and b: H x W x 3 images or RGB triples)."""
     shape = m.shape + (3,)
-    a = np.asarray(a, _F32)
-    b = np.asarray(b, _F32)
+    a = np.asarray(a, F32)
+    b = np.asarray(b, F32)
     a = a if a.shape == shape else fill(m.shape[0], a)
     b = b if b.shape == shape else fill(m.shape[0], b)
-    m = np.ascontiguousarray(m, dtype=_F32)
-    return cv2.blendLinear(np.ascontiguousarray(a), np.ascontiguousarray(b), _F32(1.0) - m, m)
+    m = np.ascontiguousarray(m, dtype=F32)
+    return cv2.blendLinear(np.ascontiguousarray(a), np.ascontiguousarray(b), F32(1.0) - m, m)
 
 
 def fill(size: int, colour: np.ndarray) -> np.ndarray:
     """A ``size`` x ``size`` x 3 float32 image of one colour."""
-    out = np.empty((size, size, 3), _F32)
-    out[:] = np.asarray(colour, _F32)
+    out = np.empty((size, size, 3), F32)
+    out[:] = np.asarray(colour, F32)
     return out
 
 
 def tint(rgb: np.ndarray, field: np.ndarray, amount: float) -> np.ndarray:
     """Multiply by ``1 + amount * (field - 0.5)``: gentle per-pixel variation of a flat colour."""
-    return rgb * (_F32(1.0 - 0.5 * amount) + _F32(amount) * field)[..., None]
+    return rgb * (F32(1.0 - 0.5 * amount) + F32(amount) * field)[..., None]
 
 
 def finish(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Photographic finish: uneven illumination, luminance grain, slight blur; float RGB -> uint8."""
     size = rgb.shape[0]
     light = noise_field(rng, size, rng.uniform(0.6, 1.6), res=16)
-    light *= _F32(rng.uniform(0.0, 0.24))
-    light += _F32(1.0 - rng.uniform(0.0, 0.12))
+    light *= F32(rng.uniform(0.0, 0.24))
+    light += F32(1.0 - rng.uniform(0.0, 0.12))
     # uniform grain; after the blur below it is close to Gaussian, at a fraction of the cost of normals
-    grain = rng.random((size, size), dtype=_F32)
-    grain -= _F32(0.5)
-    grain *= _F32(rng.uniform(0.01, 0.08))
+    grain = rng.random((size, size), dtype=F32)
+    grain -= F32(0.5)
+    grain *= F32(rng.uniform(0.01, 0.08))
     rgb = cv2.multiply(rgb, cv2.merge([light, light, light]))
     rgb = cv2.add(rgb, cv2.merge([grain, grain, grain]))
     rgb = cv2.GaussianBlur(rgb, (0, 0), rng.uniform(0.45, 0.9) * size / 512)

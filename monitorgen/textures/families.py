@@ -9,10 +9,9 @@ import numpy as np
 
 from .colour import finish
 from .irregular import IRREGULAR
+from .noise import F32
 from .periodic import PERIODIC
 from .registry import Family
-
-_F32 = np.float32
 
 DTD_CATEGORIES: tuple[str, ...] = (
     "banded", "blotchy", "braided", "bubbly", "bumpy", "chequered", "cobwebbed", "cracked", "crosshatched",
@@ -46,4 +45,4 @@ def generate_texture(category: str, size: int, rng: np.random.Generator) -> np.n
     if size < 8:
         raise ValueError(f"texture size must be at least 8 pixels, got {size}")
     rgb = family(size, rng)
-    return finish(np.ascontiguousarray(rgb, dtype=_F32), rng)
+    return finish(np.ascontiguousarray(rgb, dtype=F32), rng)

@@ -29,7 +29,8 @@ from pyfastnoiselite.pyfastnoiselite import (
     NoiseType,
 )
 
-_F32 = np.float32
+F32 = np.float32
+"""The textures' dtype: every array and scalar of the package is float32."""
 TAU = np.float32(2 * np.pi)
 """2 pi in float32 (angles of the periodic families)."""
 
@@ -37,7 +38,7 @@ TAU = np.float32(2 * np.pi)
 @functools.lru_cache(maxsize=8)
 def uv_grid(size: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixel-centre coordinates ``u`` (column) and ``v`` (row), both in [0, 1), as read-only float32 grids."""
-    t = (np.arange(size, dtype=_F32) + _F32(0.5)) / _F32(size)
+    t = (np.arange(size, dtype=F32) + F32(0.5)) / F32(size)
     u, v = np.meshgrid(t, t)
     u.flags.writeable = False
     v.flags.writeable = False
@@ -47,8 +48,8 @@ def uv_grid(size: int) -> tuple[np.ndarray, np.ndarray]:
 def rotated(size: int, angle: float) -> tuple[np.ndarray, np.ndarray]:
     """Coordinates rotated by ``angle`` about the image centre: ``a`` along, ``b`` across the direction."""
     u, v = uv_grid(size)
-    c, s = _F32(np.cos(angle)), _F32(np.sin(angle))
-    uc, vc = u - _F32(0.5), v - _F32(0.5)
+    c, s = F32(np.cos(angle)), F32(np.sin(angle))
+    uc, vc = u - F32(0.5), v - F32(0.5)
     return uc * c + vc * s, vc * c - uc * s
 
 
@@ -59,7 +60,7 @@ def draw_seed(rng: np.random.Generator) -> int:
 
 @functools.lru_cache(maxsize=16)
 def _grid_coords(res: int) -> np.ndarray:
-    t = (np.arange(res, dtype=_F32) + _F32(0.5)) / _F32(res)
+    t = (np.arange(res, dtype=F32) + F32(0.5)) / F32(res)
     x, y = np.meshgrid(t, t)
     return np.stack([x.ravel(), y.ravel()])
 
@@ -120,33 +121,33 @@ def noise_field(
         gen.cellular_return_type = _CELL_RETURNS[cell]
         gen.cellular_distance_function = CellularDistanceFunction.CellularDistanceFunction_Euclidean
         gen.cellular_jitter = jitter
-    xy = _grid_coords(res) - _F32(0.5)
+    xy = _grid_coords(res) - F32(0.5)
     if warp:
         w = FastNoiseLite(draw_seed(rng))
         w.noise_type = NoiseType.NoiseType_OpenSimplex2
         w.frequency = 1.0
-        wxy = xy * _F32(warp_freq)
+        wxy = xy * F32(warp_freq)
         dx = w.gen_from_coords(wxy)
-        dy = w.gen_from_coords(wxy + _F32(17.3))
-        xy = xy + _F32(warp) * np.stack([dx, dy])
+        dy = w.gen_from_coords(wxy + F32(17.3))
+        xy = xy + F32(warp) * np.stack([dx, dy])
     c, s = np.cos(angle), np.sin(angle)
     # rotate into (along, across); scale across by stretch, both by freq
     along = (xy[0] * c + xy[1] * s) * freq
     across = (xy[1] * c - xy[0] * s) * (freq * stretch)
-    field = gen.gen_from_coords(np.ascontiguousarray(np.stack([along, across]), dtype=_F32)).reshape(res, res)
+    field = gen.gen_from_coords(np.ascontiguousarray(np.stack([along, across]), dtype=F32)).reshape(res, res)
     if res != size:
         interp = cv2.INTER_NEAREST if (kind == "cellular" and cell == "value") else cv2.INTER_CUBIC
         field = cv2.resize(field, (size, size), interpolation=interp)
     if normalise:
         lo, hi = float(field.min()), float(field.max())
-        field = (field - _F32(lo)) * _F32(1.0 / max(hi - lo, 1e-6))
+        field = (field - F32(lo)) * F32(1.0 / max(hi - lo, 1e-6))
     return field
 
 
 def smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
     """Hermite step ``3t^2 - 2t^3`` of ``t = clip((x - e0) / (e1 - e0), 0, 1)`` (``e1 < e0`` steps down)."""
-    t = np.clip((x - _F32(e0)) * _F32(1.0 / (e1 - e0)), 0.0, 1.0)
-    return t * t * (_F32(3.0) - _F32(2.0) * t)
+    t = np.clip((x - F32(e0)) * F32(1.0 / (e1 - e0)), 0.0, 1.0)
+    return t * t * (F32(3.0) - F32(2.0) * t)
 
 
 def frac(x: np.ndarray) -> np.ndarray:
@@ -156,19 +157,19 @@ def frac(x: np.ndarray) -> np.ndarray:
 
 def parity(x: np.ndarray) -> np.ndarray:
     """``x mod 2`` for integer-valued float arrays (numpy's float ``%`` is several times slower)."""
-    return x - _F32(2) * np.floor(x * _F32(0.5))
+    return x - F32(2) * np.floor(x * F32(0.5))
 
 
 def round_half_up(x: np.ndarray) -> np.ndarray:
     """``floor(x + 1/2)``: the nearest integer, halves rounded up (nearest lattice centre)."""
-    return np.floor(x + _F32(0.5))
+    return np.floor(x + F32(0.5))
 
 
 def hash01(i: np.ndarray, j: np.ndarray, salt: int) -> np.ndarray:
     """A deterministic pseudo-random value in [0, 1) per integer cell (i, j): per-cell colour jitter."""
     h = (i.astype(np.int64) * 73856093) ^ (j.astype(np.int64) * 19349663) ^ np.int64(salt)
     h = (h ^ (h >> 13)) * 1274126177
-    return ((h ^ (h >> 16)) & 0xFFFF).astype(_F32) * _F32(1.0 / 65536.0)
+    return ((h ^ (h >> 16)) & 0xFFFF).astype(F32) * F32(1.0 / 65536.0)
 
 
 def lattice(a: np.ndarray, b: np.ndarray, n: float, row_offset: float = 0.0):
@@ -176,11 +177,11 @@ def lattice(a: np.ndarray, b: np.ndarray, n: float, row_offset: float = 0.0):
 
     ``row_offset`` shifts every other row by that fraction of a cell (0.5: a hexagonal-like packing).
     """
-    bn = b * _F32(n)
+    bn = b * F32(n)
     j = np.floor(bn)
-    an = a * _F32(n) + _F32(row_offset) * parity(j)
+    an = a * F32(n) + F32(row_offset) * parity(j)
     i = np.floor(an)
-    return i, j, an - i - _F32(0.5), bn - j - _F32(0.5)
+    return i, j, an - i - F32(0.5), bn - j - F32(0.5)
 
 
 def shade(height: np.ndarray, strength: float, light: float) -> np.ndarray:
@@ -188,9 +189,9 @@ def shade(height: np.ndarray, strength: float, light: float) -> np.ndarray:
     the light direction ``light`` (radians) normalised by its spread (so it is independent of scale)."""
     dx = cv2.Sobel(height, cv2.CV_32F, 1, 0, ksize=3)
     dy = cv2.Sobel(height, cv2.CV_32F, 0, 1, ksize=3)
-    g = dx * _F32(np.cos(light)) + dy * _F32(np.sin(light))
-    g *= _F32(1.0 / (float(g.std()) * 2.5 + 1e-6))
-    return _F32(1.0) + _F32(strength) * np.clip(g, -1.0, 1.0)
+    g = dx * F32(np.cos(light)) + dy * F32(np.sin(light))
+    g *= F32(1.0 / (float(g.std()) * 2.5 + 1e-6))
+    return F32(1.0) + F32(strength) * np.clip(g, -1.0, 1.0)
 
 
 def pixel(size: int) -> float:
