@@ -17,44 +17,18 @@ from monitorgen.io import read_json
 from monitorgen.scene import drop
 from monitorgen.scene.objectset import load_object_set
 
+from objects_toml import QUAT_Y, geom, header, model
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "objects" / "clinic.toml"
 
-SET = """format = "monitorgen-objects"
-version = 1
-stuff = ["table"]
-[classes.bottle]
-[classes.block]
-[materials.plastic]
-rgba = [0.8, 0.9, 1.0, 0.5]
-
-[[models]]
-name = "round_bottle"
-class = "bottle"
-rest = { drop = true, tries = 4 }
-[[models.geoms]]
-name = "body"
-kind = "cylinder"
-size = [0.02, 0.05]
-quat = [0.7071068, 0.0, 0.7071068, 0.0]
-material = "plastic"
-[[models.geoms]]
-name = "cap"
-kind = "capsule"
-size = [0.008, 0.006]
-pos = [0.058, 0.0, 0.0]
-quat = [0.7071068, 0.0, 0.7071068, 0.0]
-material = "plastic"
-
-[[models]]
-name = "block"
-class = "block"
-[[models.geoms]]
-name = "cube"
-kind = "box"
-size = [0.02, 0.02, 0.01]
-pos = [0.0, 0.0, 0.01]
-material = "plastic"
-"""
+SET = (header(dict(bottle={}, block={}), dict(plastic=dict(rgba=[0.8, 0.9, 1.0, 0.5])))
+       + model("round_bottle", "bottle",
+               geom(name="body", kind="cylinder", size=[0.02, 0.05], quat=QUAT_Y, material="plastic"),
+               geom(name="cap", kind="capsule", size=[0.008, 0.006], pos=[0.058, 0.0, 0.0], quat=QUAT_Y,
+                    material="plastic"),
+               rest=dict(drop=True, tries=4))
+       + model("block", "block",
+               geom(name="cube", kind="box", size=[0.02, 0.02, 0.01], pos=[0.0, 0.0, 0.01], material="plastic")))
 
 
 def _still(asset, rest, seconds: float = 0.5) -> float:

@@ -13,64 +13,22 @@ from monitorgen.io import read_image
 from monitorgen.object_report import SheetConfig, describe, render_sheet, sheet_models
 from monitorgen.scene.objectset import load_object_set
 
-SET = """format = "monitorgen-objects"
-version = 1
-name = "lab"
-stuff = ["table"]
+from objects_toml import geom, header, model
 
-[classes.flask]
-parts = ["body", "stopper"]
-[classes.block]
+SET = (header(dict(flask=dict(parts=["body", "stopper"]), block={}),
+              dict(glass=dict(rgba=[0.85, 0.9, 1.0, 0.35]), rubber=dict(rgba=[0.9, 0.2, 0.1, 1.0])), name="lab")
+       + model("flask_small", "flask",
+               geom(name="body", kind="cylinder", size=[0.02, 0.03], pos=[0.0, 0.0, 0.03], material="glass",
+                    part="body", film=True),
+               geom(name="stopper", kind="cylinder", size=[0.01, 0.008], pos=[0.0, 0.0, 0.068], material="rubber",
+                    part="stopper"),
+               rest=dict(faces=["+z", "+x"]))
+       + model("block", "block",
+               geom(name="cube", kind="box", size=[0.03, 0.02, 0.01], pos=[0.0, 0.0, 0.01], material="rubber")))
 
-[materials.glass]
-rgba = [0.85, 0.9, 1.0, 0.35]
-[materials.rubber]
-rgba = [0.9, 0.2, 0.1, 1.0]
-
-[[models]]
-name = "flask_small"
-class = "flask"
-rest = { faces = ["+z", "+x"] }
-[[models.geoms]]
-name = "body"
-kind = "cylinder"
-size = [0.02, 0.03]
-pos = [0.0, 0.0, 0.03]
-material = "glass"
-part = "body"
-film = true
-[[models.geoms]]
-name = "stopper"
-kind = "cylinder"
-size = [0.01, 0.008]
-pos = [0.0, 0.0, 0.068]
-material = "rubber"
-part = "stopper"
-
-[[models]]
-name = "block"
-class = "block"
-[[models.geoms]]
-name = "cube"
-kind = "box"
-size = [0.03, 0.02, 0.01]
-pos = [0.0, 0.0, 0.01]
-material = "rubber"
-"""
-
-UNSEEN = """
-[[models]]
-name = "block_tall"
-class = "block"
-split = "test"
-copies = 2
-[[models.geoms]]
-name = "cube"
-kind = "box"
-size = [0.02, 0.02, 0.02]
-pos = [0.0, 0.0, 0.02]
-material = "rubber"
-"""
+UNSEEN = model("block_tall", "block",
+               geom(name="cube", kind="box", size=[0.02, 0.02, 0.02], pos=[0.0, 0.0, 0.02], material="rubber"),
+               split="test", copies=2)
 
 
 @pytest.fixture

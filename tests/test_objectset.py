@@ -17,6 +17,8 @@ from monitorgen.geometry import quat_matrix
 from monitorgen.scene.objectset import OBJECTS_DIR, face_quat, load_object_set, resolve_objects, short_name
 from monitorgen.taxonomy import load_taxonomy
 
+from objects_toml import QUAT_Y, geom, header, mesh, model
+
 # Box corners by bits (x, y, z) and its 12 outward triangles.
 BOX_FACES = [(0, 2, 3), (0, 3, 1), (4, 5, 7), (4, 7, 6), (0, 1, 5), (0, 5, 4), (2, 6, 7), (2, 7, 3), (0, 4, 6),
              (0, 6, 2), (1, 3, 7), (1, 7, 5)]
@@ -46,48 +48,15 @@ def write_stl(path, v, f) -> None:
     path.write_bytes(bytes(out))
 
 
-HEADER = """format = "monitorgen-objects"
-version = 1
-stuff = ["table"]
+HEADER = header(dict(vial=dict(parts=["body", "cap"]), brick={}),
+                dict(glass=dict(rgba=[0.8, 0.9, 1.0, 0.4]), red=dict(rgba=[0.9, 0.1, 0.1, 1.0]),
+                     white=dict(rgba=[0.95, 0.95, 0.95, 1.0], specular=0.2)))
 
-[classes.vial]
-parts = ["body", "cap"]
-[classes.brick]
+VIAL = model("vial", "vial", mesh(name="body", file="meshes/vial.obj", group="body", material="white", part="body"),
+             mesh(name="cap", file="meshes/vial.obj", group="cap", material="red", part="cap"))
 
-[materials.glass]
-rgba = [0.8, 0.9, 1.0, 0.4]
-[materials.red]
-rgba = [0.9, 0.1, 0.1, 1.0]
-[materials.white]
-rgba = [0.95, 0.95, 0.95, 1.0]
-specular = 0.2
-"""
-
-VIAL = """
-[[models]]
-name = "vial"
-class = "vial"
-[[models.meshes]]
-name = "body"
-file = "meshes/vial.obj"
-group = "body"
-material = "white"
-part = "body"
-[[models.meshes]]
-name = "cap"
-file = "meshes/vial.obj"
-group = "cap"
-material = "red"
-part = "cap"
-"""
-
-BRICK = """
-[[models]]
-name = "brick"
-class = "brick"
-copies = 2
-geoms = [{ name = "block", kind = "box", size = [0.03, 0.02, 0.01], pos = [0.0, 0.0, 0.01], material = "glass" }]
-"""
+BRICK = model("brick", "brick", copies=2, geoms=[dict(name="block", kind="box", size=[0.03, 0.02, 0.01],
+                                                      pos=[0.0, 0.0, 0.01], material="glass")])
 
 
 @pytest.fixture
@@ -184,27 +153,11 @@ def test_stated_faces_turn_the_object_and_set_it_on_the_screen(clinic):
 def test_physics_drop_settles_a_box_mesh_on_a_face(clinic):
     """An STL brick (8 x 4 x 2 cm, origin at its centre) let go in random orientations comes to rest on a face:
     one of its axes vertical, its centre half that extent above the screen, and placement lays it so."""
-    clinic.write_text(HEADER + """
-[[models]]
-name = "vial"
-class = "vial"
-[[models.geoms]]
-name = "v"
-kind = "cylinder"
-size = [0.01, 0.02]
-pos = [0.0, 0.0, 0.01]
-quat = [0.7071068, 0.0, 0.7071068, 0.0]
-material = "glass"
-part = "body"
-[[models]]
-name = "brick"
-class = "brick"
-rest = { drop = true, tries = 4 }
-[[models.meshes]]
-name = "block"
-file = "meshes/brick.stl"
-material = "red"
-""")
+    vial = geom(name="v", kind="cylinder", size=[0.01, 0.02], pos=[0.0, 0.0, 0.01], quat=QUAT_Y, material="glass",
+                part="body")
+    brick = mesh(name="block", file="meshes/brick.stl", material="red")
+    clinic.write_text(HEADER + model("vial", "vial", vial)
+                      + model("brick", "brick", brick, rest=dict(drop=True, tries=4)))
     s = load_object_set(clinic)
     brick = s.model("brick")
     assert brick.rest == "drop" and len(brick.rests) == 4
