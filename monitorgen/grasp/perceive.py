@@ -174,7 +174,6 @@ class NetworkPerception:
                      "val": {k: float(v) for k, v in val.items() if isinstance(v, (int, float))}}
         """Where the weights come from (the trainer's record in the checkpoint), for the report."""
         self.fusion = fusion
-        torch.set_grad_enabled(False)
 
     def __call__(self, view: View) -> LabelMap:
         return self.perceive(view)[0]
@@ -188,7 +187,7 @@ class NetworkPerception:
         captured: list = []
         hook = self.net.part_head.register_forward_hook(lambda _m, _i, out: captured.append(out))
         try:
-            label_map, output = predict_image(self.net, view.rgb, self.fusion)
+            label_map, output = predict_image(self.net, view.rgb, self.fusion)  # under inference_mode
         finally:
             hook.remove()
         H, W = view.rgb.shape[:2]
