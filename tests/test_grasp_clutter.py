@@ -119,7 +119,7 @@ def test_sensor_depth_grasp_point_lands_on_the_lug_of_a_bag_alone():
     stuff = tuple(scene.taxonomy.stuff_ids)
     cfg = TrialConfig()
     for depth in (view.sensor_depth, view.depth):
-        result, point = locate(target, view.ground_truth, view, depth, stuff, cfg, 0.0008, np.random.default_rng(0))
+        result, point, _ = locate(target, view.ground_truth, view, depth, stuff, cfg, 0.0008, np.random.default_rng(0))
         assert isinstance(result, G.GraspPoint)
         assert np.linalg.norm(point[:2] - lug[:2]) < 0.006
         assert abs(point[2] - 0.0008 - (lug[2] - 0.003)) < 0.004  # face down: the lug lies ~11 mm up

@@ -1,5 +1,5 @@
-"""A perceived target as a candidate for the pick: its grasp point on the table and its 3-D pinch point from the
-depth, how blocked its fingers' footprint looks, its cues (:mod:`.confidence`), its rank among the others, and
+"""A perceived target as a candidate for the pick: its grasp point and 3-D pinch point on its lug as the depth shows
+it, how blocked its fingers' footprint looks, its cues (:mod:`.confidence`), its rank among the others, and
 which of two looks' candidates of one bag is kept.
 
 Owns the per-candidate computations and the ranking rule; pure numpy/OpenCV on a view, its label map and its
@@ -17,7 +17,8 @@ import numpy as np
 from . import confidence as C
 from . import fit as F
 from . import grasp_point as G
-from .perceive import View, back_project, project, ray_to_height, support_plane
+from . import lug as L
+from .perceive import View, project, ray_to_height, support_plane
 
 if TYPE_CHECKING:  # the trial's config is only a type here (trial imports this module)
     from .trial import TrialConfig
@@ -43,6 +44,8 @@ class Candidate:
     """The grasp point as computed, also where the cues then rejected the bag."""
     centre: np.ndarray | None = None
     """The mask's centroid on the table (its pixels' rays at 5 mm), m."""
+    lug: L.Lug | None = None
+    """The lug as the depth shows it (:mod:`.lug`), where found."""
 
     @property
     def fits(self) -> bool:
@@ -74,38 +77,45 @@ class Candidate:
         return out
 
 
+def _outline(bag_px: np.ndarray, seal_px: np.ndarray, view: View, height: float, cfg: TrialConfig
+             ) -> G.GraspPoint | G.NoGrasp:
+    """The mask's grasp geometry (:mod:`.grasp_point`) with its pixels' rays cut at ``height`` (the bag's own
+    depth is not used for its outline: the sensor mostly sees through it)."""
+    K, T = view.K, view.world_T_camera
+    bag_w = ray_to_height(bag_px, K, T, height)
+    seal_w = ray_to_height(seal_px, K, T, height) if len(seal_px) else np.zeros((0, 3))
+    return G.grasp_from_points(bag_w[:, :2], seal_w[:, :2], cfg.inset, lug_length=cfg.lug_length)
+
+
 def locate(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, ...], cfg: TrialConfig,
-           clearance: float, rng: np.random.Generator) -> tuple[G.GraspPoint | G.NoGrasp, np.ndarray | None]:
-    """A target's grasp point (2-D, metres) and its 3-D pinch point (fingertip height), see :mod:`.perceive`."""
+           clearance: float, rng: np.random.Generator
+           ) -> tuple[G.GraspPoint | G.NoGrasp, np.ndarray | None, L.Lug | None]:
+    """A target's grasp point, its 3-D pinch point (the fingertips' point) and its lug from the depth.
+
+    The support plane (:func:`.perceive.support_plane`); the mask's outline on the horizontal plane at the
+    lug's mid-height over it gives the bag's axis, its seal's end and a first guess (:mod:`.grasp_point`); the
+    lug itself is then found in 3-D on its own pixels (:func:`.lug.locate_lug`: its top plane from their
+    returns, its outline on that plane from their rays): the grasp point is the lug's centre line ``inset``
+    inside its far end, the fingertips at its underside there plus ``clearance``, the fingers closing along the
+    lug's width. The outline is then cut once more at the lug's height (the bag's length and ends for its
+    cues). Without enough of the mask near the guess, the guess stands, on the support plane.
+    """
     K, T = view.K, view.world_T_camera
     plane = support_plane(target.mask, labels, depth, K, T, stuff_ids, rng)
     bag_px, seal_px = G.mask_points(target.mask), G.mask_points(target.part)
-    support = float(plane[2])
-    result: G.GraspPoint | G.NoGrasp = G.NoGrasp(G.NO_BAG)
-    for _ in range(2):  # the points at the plane's height, then at the lug's as the depth shows it
-        height = support + cfg.lug_thickness / 2
-        bag_w = ray_to_height(bag_px, K, T, height)
-        seal_w = ray_to_height(seal_px, K, T, height) if len(seal_px) else np.zeros((0, 3))
-        result = G.grasp_from_points(bag_w[:, :2], seal_w[:, :2], cfg.inset, lug_length=cfg.lug_length)
-        if not isinstance(result, G.GraspPoint):
-            return result, None
-        g = result.point
-        plane_z = float(plane[0] * g[0] + plane[1] * g[1] + plane[2])
-        # the lug's strip: from the far end 2 insets in along the axis, within lug_radius across it (on a
-        # face-down bag the rim just inside the lug lies 15 mm up: it must not count)
-        d = bag_w[:, :2] - g
-        near = (np.abs(d @ result.closing) < cfg.lug_radius) & (np.abs(d @ result.axis) < cfg.inset)
-        px = bag_px[near]
-        px = px[depth[px[:, 1].astype(int), px[:, 0].astype(int)] > 0]
-        lug_support = plane_z
-        if len(px) >= 8:
-            top = float(np.quantile(back_project(px, depth, K, T)[:, 2], cfg.lug_top_quantile))
-            lug_support = max(plane_z, top - cfg.lug_thickness)
-        if abs(lug_support - support) < 0.001:
-            support = lug_support
-            break
-        support = lug_support
-    return result, np.array([*result.point, support + clearance])
+    height = float(plane[2]) + cfg.lug.thickness / 2
+    result = _outline(bag_px, seal_px, view, height, cfg)
+    if not isinstance(result, G.GraspPoint):
+        return result, None, None
+    lug = L.locate_lug(bag_px, depth, K, T, plane, result.point, result.far_end, result.axis, height, cfg.inset,
+                       rng, cfg.lug)
+    if lug is None:
+        return result, np.array([*result.point, height - cfg.lug.thickness / 2 + clearance]), None
+    again = _outline(bag_px, seal_px, view, float(lug.centre[2]), cfg)
+    result = again if isinstance(again, G.GraspPoint) else result
+    closing = lug.closing(result.closing, cfg.lug.max_roll_deg)
+    result = G.aimed(result, lug.centre[:2], closing)
+    return result, np.array([*lug.centre[:2], lug.fingertip_z(clearance)]), lug
 
 
 def footprint_blocked(target, labels, result: G.GraspPoint, point: np.ndarray, view: View, cfg: TrialConfig

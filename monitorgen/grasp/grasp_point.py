@@ -29,7 +29,7 @@ as is an empty bag mask ("no bag seen").
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -46,7 +46,7 @@ class GraspPoint:
     axis: np.ndarray
     """Unit vector along the bag from the seal side to the lug side."""
     closing: np.ndarray
-    """Unit vector across the axis: the direction the fingers close along."""
+    """Unit vector the fingers close along: across the axis (or across the lug, where it was found in 3-D)."""
     yaw: float
     """atan2 of ``closing``, wrapped to (-pi/2, pi/2]."""
     length: float
@@ -117,6 +117,13 @@ def grasp_from_points(bag: np.ndarray, seal: np.ndarray, inset: float, band: flo
     point = c + t_g * a + u_g * n
     return GraspPoint(point=point, axis=a, closing=n, yaw=_wrap_half_turn(float(np.arctan2(n[1], n[0]))),
                       length=length, far_end=c + t_far * a, centroid=c, seal_centroid=s)
+
+
+def aimed(g: GraspPoint, point: np.ndarray, closing: np.ndarray) -> GraspPoint:
+    """``g`` aimed at ``point`` with the fingers closing along the unit ``closing`` (a pinch found on the lug
+    itself, whose width may lie a little off the bag's axis); the bag's axis, length and ends stay the mask's."""
+    n = np.asarray(closing, float)
+    return replace(g, point=np.asarray(point, float), closing=n, yaw=_wrap_half_turn(float(np.arctan2(n[1], n[0]))))
 
 
 def mask_points(mask: np.ndarray) -> np.ndarray:

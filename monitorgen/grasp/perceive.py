@@ -19,17 +19,16 @@ pixel ``(u, v)`` (column, row) with depth ``z`` along the optical axis is the ca
 Sensor depth (:mod:`monitorgen.depth_sensor`, a RealSense D435-like active-stereo model): the renderer gives
 three depth layers (front surface; films hidden; every transparent geom hidden: the first opaque surface) and
 the sensor returns one of them per pixel, or nothing: a clear bag is mostly seen through or missing. So the
-bag's own depth cannot be trusted, and the grasp's 3-D point is found as a real system must:
+bag's outline comes from its mask, and the depth is read where it can be trusted:
 
 1. the support plane ``z = a x + b y + c`` fitted by RANSAC (:func:`fit_plane`: 3-point hypotheses, inliers
    within ``tol``, least squares on the best set) to the sensor's points of the pixels the perception calls
    the stuff class (the table) in a ring around the target (10-40 px outside its mask);
-2. every mask pixel's ray ``X(s) = t + s R K^-1 (u, v, 1)`` cut with the horizontal plane at the lug's
-   mid-height (:func:`ray_to_height`), which gives the bag's points on the table whatever depth the pixel has;
-3. the lug's underside: where the sensor returns points on the target near the grasp point, the high
-   quantile of their heights (the lug's top; the see-through returns lie below it) less the lug's known
-   thickness, if that is above the plane; where its own depth is missing, the plane (the bag's known
-   thickness then puts its top at plane + thickness).
+2. every mask pixel's ray ``X(s) = t + s R K^-1 (u, v, 1)`` cut with a plane: the horizontal one at a given
+   height (:func:`ray_to_height`), which gives the bag's points on the table whatever depth the pixel has, or
+   any plane ``z = a x + b y + c`` (:func:`ray_to_plane`: ``s = (a t_x + b t_y + c - t_z) / (d_z - a d_x - b
+   d_y)``, ``d = R K^-1 (u, v, 1)``), which puts a tilted lug's outline on the plane its returns lie on
+   (:mod:`.lug`).
 
 With the clean depth the same steps run on the renderer's exact depth (the front surface of the bag).
 """
@@ -277,6 +276,18 @@ def ray_to_height(pixels: np.ndarray, K: np.ndarray, T: np.ndarray, height: floa
     d = geometry.back_project(u, v, np.ones_like(u), K) @ T[:3, :3].T
     s = (height - T[2, 3]) / d[:, 2]
     return T[:3, 3] + s[:, None] * d
+
+
+def ray_to_plane(pixels: np.ndarray, K: np.ndarray, T: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """World points (N x 3) where the rays of pixels (column, row) cross the plane ``z = a x + b y + c``
+    (``plane = (a, b, c)``): ``X = t + s d`` with ``s = (a t_x + b t_y + c - t_z) / (d_z - a d_x - b d_y)``
+    (:func:`ray_to_height` is the horizontal case)."""
+    u, v = np.asarray(pixels, float)[:, 0], np.asarray(pixels, float)[:, 1]
+    d = geometry.back_project(u, v, np.ones_like(u), K) @ T[:3, :3].T
+    a, b, c = (float(x) for x in plane)
+    t = T[:3, 3]
+    s = (a * t[0] + b * t[1] + c - t[2]) / (d[:, 2] - a * d[:, 0] - b * d[:, 1])
+    return t + s[:, None] * d
 
 
 def project(points: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:

@@ -130,10 +130,12 @@ def _picks(scenes: list[dict]) -> list[tuple[dict, dict]]:
 
 def summary(scenes: list[dict], max_trials: int = 3) -> dict:
     """Per run: bags, bags picked (within the trials), picked on a pick's first trial, picks, median grasp
-    error and seal IoU of the picks, disturbed objects, mean time per trial."""
+    error (on the table plane, and in 3-D to the lug's centre) and seal IoU of the picks, disturbed objects,
+    mean time per trial."""
     picks = [p for _, p in _picks(scenes)]
     errors = [p["grasp_error_mm"] for p in picks if p["grasp_error_mm"] is not None]
     heights = [p["height_error_mm"] for p in picks if p.get("height_error_mm") is not None]
+    errors_3d = [p["grasp_error_3d_mm"] for p in picks if p.get("grasp_error_3d_mm") is not None]
     ious = [p["seal_iou"] for p in picks if p["seal_iou"] is not None]
     bags = sum(len(sc["bags"]) for sc in scenes)
     ok = [p for p in picks if p["success"] and p["trials"] <= max_trials]
@@ -147,6 +149,7 @@ def summary(scenes: list[dict], max_trials: int = 3) -> dict:
         "disturbed": sum(p.get("disturbed", 0) for p in picks),
         "median_grasp_error_mm": float(np.median(errors)) if errors else None,
         "median_height_error_mm": float(np.median(heights)) if heights else None,
+        "median_grasp_error_3d_mm": float(np.median(errors_3d)) if errors_3d else None,
         "median_seal_iou": float(np.median(ious)) if ious else None,
         "mean_time_per_trial_s": float(np.mean([p["time_per_trial_s"] for p in picks])) if picks else None,
         **choices(picks),
@@ -237,7 +240,8 @@ def format_table(runs: dict[str, list[dict]], max_trials: int) -> str:
                      f"{s['first_trial']} on the first trial ({s['picks']} picks, {s['trials']} trials, "
                      f"{s['disturbed']} other objects disturbed); median grasp error "
                      f"{_fmt(s['median_grasp_error_mm'], '.1f')} mm "
-                     f"(height {_fmt(s['median_height_error_mm'], '.1f')} mm), "
+                     f"(3-D {_fmt(s.get('median_grasp_error_3d_mm'), '.1f')} mm, "
+                     f"height {_fmt(s['median_height_error_mm'], '.1f')} mm), "
                      f"median seal IoU {_fmt(s['median_seal_iou'], '.3f')}, "
                      f"{_fmt(s['mean_time_per_trial_s'], '.1f')} s per trial")
     lines += ["", outcome_table(runs)]

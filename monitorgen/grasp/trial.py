@@ -60,6 +60,7 @@ from ..render import CameraRenderer
 from . import confidence as C
 from . import fit as F
 from . import grasp_point as G
+from . import lug as L
 from . import pinch as P
 from .bag import LUG_HALF_THICKNESS, BagPose
 from .candidate import Candidate, footprint_blocked, locate, lug_at_border, second_choice, same_bag, touches_border
@@ -98,7 +99,6 @@ class TrialConfig:
     """Simulated time the scene's pile settles for before the first look, s."""
     depth: str = "sensor"
     """Which depth the grasp's 3-D point comes from: ``sensor`` (the simulated RGB-D camera) or ``clean``."""
-    lug_thickness: float = 2 * LUG_HALF_THICKNESS
     confidence: C.ConfidenceConfig = C.ConfidenceConfig()
     """The candidates' cues: score, seal mass and end, length and width against the object models' designs
     (:mod:`.confidence`)."""
@@ -111,11 +111,9 @@ class TrialConfig:
     """The second look's candidate is the same bag where its mask's centroid lies within this of the first's, m."""
     lug_length: float | None = 0.018
     """The far strip whose principal axis refines the closing direction (the lug is 20-22 mm long), m."""
-    lug_radius: float = 0.015
-    """Target points within this of the grasp point across the axis (and one inset along it) give the lug's
-    height from the depth, m."""
-    lug_top_quantile: float = 0.8
-    """The lug's top: this quantile of the heights the depth returns there (see-through returns lie below)."""
+    lug: L.LugConfig = L.LugConfig()
+    """The lug found in 3-D on its own pixels: its top plane from their depth, its outline, tilt and width
+    (:mod:`.lug`)."""
     footprint: tuple[float, float] = (0.042, 0.016)
     """Half-size (across, along the bag's axis) of what the pre-opened fingers (68 mm, 8 mm pads) sweep down
     through, m."""
@@ -192,7 +190,7 @@ class PickRunner:
         """The candidate's cues (:func:`.confidence.cues`): its mask on the lug's plane, the seal's probability
         there (the network's, else the seal mask as 0 / 1) and its detection score (else 1)."""
         px = G.mask_points(target.mask)
-        height = point[2] - self.motion.fingertip_clearance + self.cfg.lug_thickness / 2
+        height = point[2] - self.motion.fingertip_clearance + self.cfg.lug.thickness / 2
         xy = ray_to_height(px, view.K, view.world_T_camera, height)[:, :2]
         rows, cols = px[:, 1].astype(int), px[:, 0].astype(int)
         seal = (conf.part_probability(self.part_id) if conf is not None else target.part.astype(np.float32))
@@ -212,8 +210,9 @@ class PickRunner:
         hm = F.height_map(depth, labels.instance, view.K, view.world_T_camera, table, c.fit.stride, rigid)
         out = []
         for t in target_masks(labels, self.class_id, self.part_id):
-            result, point = locate(t, labels, view, depth, self.stuff_ids, c, self.motion.fingertip_clearance, rng)
-            cand = Candidate(t, result, point)
+            result, point, lug = locate(t, labels, view, depth, self.stuff_ids, c, self.motion.fingertip_clearance,
+                                        rng)
+            cand = Candidate(t, result, point, lug=lug)
             cand.centre = ray_to_height(G.mask_points(t.mask), view.K, view.world_T_camera, 0.005)[:, :2].mean(axis=0)
             if isinstance(result, G.GraspPoint):
                 cand.seen = result
@@ -302,6 +301,7 @@ class PickRunner:
                 break
         moved = [k for k in live if (held is None or k != held.index) and self._moved(before[k], s.object_pose(d, k))]
         errors = [t["grasp_error_mm"] for t in trials if "grasp_error_mm" in t]
+        errors_3d = [t["grasp_error_3d_mm"] for t in trials if "grasp_error_3d_mm" in t]
         heights = [t["height_error_mm"] for t in trials if "height_error_mm" in t]
         ious = [t["seal_iou"] for t in trials if t["seal_iou"] is not None]
         return {
@@ -310,6 +310,7 @@ class PickRunner:
             "picked_model": None if held is None else held.name,
             "trials": len(trials),
             "grasp_error_mm": errors[-1] if errors else None,
+            "grasp_error_3d_mm": errors_3d[-1] if errors_3d else None,
             "height_error_mm": heights[-1] if heights else None,
             "seal_iou": ious[-1] if ious else None,
             "disturbed": len(moved),
@@ -448,7 +449,10 @@ class PickRunner:
                       height_error_mm=float(1000 * (best.point[2] - self.motion.fingertip_clearance
                                                     - (lug_before[2] - LUG_HALF_THICKNESS))),
                       yaw_deg=float(np.rad2deg(result.yaw)), blocked=best.blocked, whole=best.whole,
-                      fit=best.choice())
+                      fit=best.choice(), grasp_error_3d_mm=float(1000 * np.linalg.norm(self._aim(best) - lug_before)))
+        if best.lug is not None:
+            record["lug"] = {"tilt_deg": float(np.rad2deg(best.lug.tilt)), "roll_deg": float(np.rad2deg(best.lug.roll)),
+                             "returns": best.lug.returns, "plane_fitted": best.lug.from_plane}
         if best.verdict is not None:
             record["fit"].update(blocked_share=best.verdict.share, hopeless=self._hopeless(best))
         got = P.pinch(self.planner, self.executor, point, chosen.closing, best.support_z, self.motion, c.pinch, step)
@@ -475,6 +479,13 @@ class PickRunner:
             record["lug_moved_mm"] = float(1000 * np.linalg.norm(s.lug_position(d, target_bag) - lug_before))
         self.executor.settle(c.settle_time, step)
         return held
+
+    def _aim(self, best: Candidate) -> np.ndarray:
+        """Where the pinch aims on the lug's mid-plane (world): the lug's centre as found, else the pinch point
+        raised from the fingertips to the lug's mid-height."""
+        if best.lug is not None:
+            return best.lug.centre
+        return best.point + np.array([0.0, 0.0, self.cfg.lug.thickness / 2 - self.motion.fingertip_clearance])
 
     def _nearest_bag(self, point: np.ndarray):
         s, d = self.scene, self.data
