@@ -6,11 +6,11 @@ difference reads the glare as an opacity of 0.3-0.6, and with no screen pixel ne
 the patch joined the pouch (at 640 px: 7,235 false pixels, pouch IoU 0.873 on that pose). The pipeline
 must find the clipped glare (``steps.clipped_screen``) and keep it out of the pouch.
 
-A screen clipped all over: the example object set's (examples/objects/clinic.toml) tuning seed 102, pose 1
-(160 px), exposure 1.14: the blue frame's blue channel is at 255 on the whole screen, and a glare spot
-beside a drip chamber reads as an opacity of about 0.5. Glare there is found the same way (it was skipped
-when the screen's own median lay at the clip): without it the glare joined the drip chamber (measured:
-4,429 false pixels, IoU 0.09). On such a screen a faint film beside the glare lies near the clip too: the
+A screen clipped all over: the example object set's (examples/objects/clinic.toml) seed 106, pose 4
+(160 px; its drip chamber at rest by a physics drop): the blue frame's blue channel is at its clip on the
+whole screen, and a glare spot beside a drip chamber reads as an opacity of about 0.5. Glare there is found
+the same way (it was skipped when the screen's own median lay at the clip): without the clip test the glare
+joins the drip chamber (measured: 5,035 false pixels, IoU 0.09). On such a screen a faint film beside the glare lies near the clip too: the
 default set's seed 113, pose 2 (320 px), a transfusion bag's lug strip one level below it beside the glare,
 must stay object (a tolerance of one level at the clip took 775 of its pixels, bag IoU 0.81).
 """
@@ -108,7 +108,7 @@ def _one_pose(out, objects: str | None, seed: int, index: int, poses: int, size:
 
 @pytest.fixture(scope="module")
 def clipped_all_over(tmp_path_factory):
-    return _one_pose(tmp_path_factory.mktemp("clip_all") / "cap", str(CLINIC), seed=102, index=1, poses=5,
+    return _one_pose(tmp_path_factory.mktemp("clip_all") / "cap", str(CLINIC), seed=106, index=4, poses=5,
                      size=160)
 
 
@@ -128,9 +128,11 @@ def test_glare_on_a_screen_clipped_all_over_is_kept_out_of_the_drip_chamber(clip
     chamber = tax.class_id("drip_chamber")
     pred, truth = res.labels.semantic == chamber, gt.semantic == chamber
     on_screen = int((pred & (gt.semantic == background_class(tax))).sum())
-    # before: the glare joined it (measured: 4,429 screen pixels on a 430-pixel chamber, IoU 0.09)
+    # without the clip test the glare joins it (measured: 5,035 screen pixels on a 529-pixel chamber, IoU 0.09)
+    off = mask_pose(blue, black, placed, camera, replace(MaskConfig(), clip_glare=False), np.random.default_rng(0), tax)
+    assert ((off.labels.semantic == chamber) & (gt.semantic == background_class(tax))).sum() > truth.sum()
     assert on_screen < 0.1 * truth.sum()
-    assert (pred & truth).sum() / (pred | truth).sum() >= 0.85  # measured 0.895
+    assert (pred & truth).sum() / (pred | truth).sum() >= 0.85  # measured 0.947
     # every instance: no region of screen light left (measured: 0 spurious, the vial beside it 0.93)
     for i in np.unique(res.labels.instance[res.labels.instance > 0]):
         region = res.labels.instance == i
