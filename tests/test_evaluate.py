@@ -8,22 +8,20 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from model import EfficientPPS
 from model.data import image_tensor
 from model.evaluation.partpq import PartPQ
 from model.export import checkpoint
-from model.synthetic import synthetic_scene
-from model.targets import targets_from_label_map, to_label_map
+from model.targets import to_label_map
 from monitorgen.cli import main
 from monitorgen.evaluate import EvaluateConfig, evaluate, with_paper_total
-from monitorgen.io import read_image, write_image, write_json
+from monitorgen.io import read_image, write_json
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
+from tiny_nets import train_on_set, write_images
+
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
-TINY = dict(fpn_channels=16, head_channels=16, input_size=None, mask_head_channels=16, box_representation_size=64,
-            anchor_sizes=((16,), (32,), (64,), (128,)), rpn_batch_size_per_image=64, box_batch_size_per_image=32)
 SIZE = 96
 T = default_taxonomy()
 TABLE = T.class_id("table")
@@ -34,14 +32,7 @@ OTHER_SET = Taxonomy(("floor", "wall"), ("vial", "swab", "syringe"),
 def write_set(folder, name, n, seed, size=SIZE, taxonomy=None):
     """A test set in the dataset format (as `monitorgen testsets` writes it): images, labels, dataset.json
     (with its ``taxonomy`` when one is given; without, as older sets, the default one)."""
-    rng = np.random.default_rng(seed)
-    records = []
-    for i in range(n):
-        image, labels = synthetic_scene(rng, size, size, taxonomy=taxonomy)
-        write_image(folder / "images" / f"img_{i:05d}.png", (image.permute(1, 2, 0).numpy() * 255).round().astype(np.uint8))
-        labels.write(folder / "labels" / f"img_{i:05d}.png")
-        records.append({"file": f"images/img_{i:05d}.png", "label": f"labels/img_{i:05d}.png", "split": "test",
-                        "width": size, "height": size})
+    records = [{**r, "width": size, "height": size} for r in write_images(folder, n, seed, size, taxonomy)]
     meta = {"format": "monitorgen-dataset", "version": 1, "testset": name, "scene": "tabletop", "images": records}
     if taxonomy is not None:
         meta["taxonomy"] = taxonomy.to_dict()
@@ -58,18 +49,8 @@ def sets(tmp_path_factory):
     write_set(root / "D2", "D2", 2, seed=2)
     write_json(root / "testsets.json", {"format": "monitorgen-testsets", "version": 1, "sets": [
         {"name": "D1", "path": "D1", "images": 3}, {"name": "D2", "path": "D2", "images": 2}]})
-    torch.manual_seed(0)
-    net = EfficientPPS(pretrained=True, **TINY).train()  # the packaged Lite0 ImageNet weights
-    names = [f"img_{i:05d}.png" for i in range(2)]
-    images = [image_tensor(read_image(root / "D1" / "images" / n)) for n in names]
-    targets = [targets_from_label_map(LabelMap.read(root / "D1" / "labels" / n)) for n in names]
-    optimiser = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=3e-3)
-    for _ in range(40):
-        loss = sum(net(images, targets).values())
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-    checkpoint.save(root / "tiny.pt", net.eval())
+    net = train_on_set(root / "D1", 40)
+    checkpoint.save(root / "tiny.pt", net)
     return root, net
 
 

@@ -1,8 +1,6 @@
 """The dense heads at output stride 4 (EfficientPS, the default) and 8, the shared part classifier; old checkpoints
 load as the network they were (stride 4, a part head of its own)."""
 
-from collections import OrderedDict
-
 import pytest
 import torch
 
@@ -13,26 +11,21 @@ from model.heads.part import PartHead
 from model.heads.semantic import SemanticHead
 from model.losses import top_k_cross_entropy
 
+from tiny_nets import C, pyramid, train_losses
+
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
-
-C = 16
-
-
-def _pyramid(size=64, batch=1, seed=0):
-    g = torch.Generator().manual_seed(seed)
-    return OrderedDict((k, torch.randn(batch, C, size // s, size // s, generator=g)) for k, s in zip("0123", (4, 8, 16, 32)))
 
 
 def test_stride_8_head_has_no_stride_4_branch_and_predicts_at_input_resolution():
     fast, full = SemanticHead(C, 5, 8, output_stride=8).eval(), SemanticHead(C, 5, 8, output_stride=4).eval()
-    assert fast(_pyramid(96, batch=2)).shape == full(_pyramid(96, batch=2)).shape == (2, 5, 96, 96)
+    assert fast(pyramid(96, batch=2)).shape == full(pyramid(96, batch=2)).shape == (2, 5, 96, 96)
     assert not hasattr(fast, "lsfe4") and not any(k.startswith("lsfe4.") for k in fast.state_dict())
     assert fast.classifier.in_channels == 3 * 8 and full.classifier.in_channels == 4 * 8
     # P4 does not reach the stride-8 head's output at all
-    pyramid = _pyramid(64)
-    pyramid["0"].requires_grad_(True)
-    fast(pyramid).sum().backward()
-    assert pyramid["0"].grad is None or float(pyramid["0"].grad.abs().sum()) == 0
+    features = pyramid(64)
+    features["0"].requires_grad_(True)
+    fast(features).sum().backward()
+    assert features["0"].grad is None or float(features["0"].grad.abs().sum()) == 0
     part = PartHead(C, 4, 8, output_stride=8)
     assert [p.shape for p in part.parameters()] == [p.shape for p in SemanticHead(C, 4, 8, output_stride=8).parameters()]
     with pytest.raises(ValueError, match="output_stride"):
@@ -42,18 +35,11 @@ def test_stride_8_head_has_no_stride_4_branch_and_predicts_at_input_resolution()
 def test_stride_8_head_learns_a_pixel_labelling():
     torch.manual_seed(0)
     head = SemanticHead(C, num_classes=3, channels=8, output_stride=8)
-    pyramid = _pyramid(64, batch=2, seed=1)
+    features = pyramid(64, batch=2, seed=1)
     target = torch.zeros(2, 64, 64, dtype=torch.long)
     target[:, 10:40, 20:50] = 1
     target[1, 40:60, 8:32] = 2
-    opt = torch.optim.Adam(head.parameters(), lr=1e-2)
-    losses = []
-    for _ in range(25):
-        loss = top_k_cross_entropy(head(pyramid), target)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+    losses = train_losses(head.parameters(), lambda: top_k_cross_entropy(head(features), target))
     assert losses[-1] < 0.5 * losses[0]
 
 
@@ -94,23 +80,20 @@ def test_shared_part_classifier_reads_the_semantic_trunk_and_both_heads_learn():
     torch.manual_seed(0)
     head = SemanticHead(C, num_classes=3, channels=8)
     part = SharedPartClassifier(head.feature_channels, 2)
-    pyramid = _pyramid(64, batch=2, seed=1)
+    features = pyramid(64, batch=2, seed=1)
     semantic_t = torch.zeros(2, 64, 64, dtype=torch.long)
     semantic_t[:, 10:40, 20:50] = 1
     part_t = torch.zeros(2, 64, 64, dtype=torch.long)
     part_t[:, 10:25, 20:50] = 1  # the upper half of class 1 is a part
-    opt = torch.optim.Adam([*head.parameters(), *part.parameters()], lr=1e-2)
-    losses = []
-    for _ in range(25):
-        maps, size = head.trunk(pyramid)
+
+    def both_losses():
+        maps, size = head.trunk(features)
         assert size == (64, 64)
         s, p = classify_trunk(head.classifier, maps, size), part(maps, size)
         assert s.shape == (2, 3, 64, 64) and p.shape == (2, 2, 64, 64)
-        loss = top_k_cross_entropy(s, semantic_t) + top_k_cross_entropy(p, part_t)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+        return top_k_cross_entropy(s, semantic_t) + top_k_cross_entropy(p, part_t)
+
+    losses = train_losses([*head.parameters(), *part.parameters()], both_losses)
     assert losses[-1] < 0.5 * losses[0]
     assert sum(p.numel() for p in part.parameters()) == head.feature_channels * 2 + 2  # a 1 x 1 conv only
     net = EfficientPPS(pretrained=False, fpn_channels=16, head_channels=8, mask_head_channels=16,

@@ -1,7 +1,5 @@
 """Semantic, part and instance heads on small pyramids: shapes, the DPC layout, learning, detections."""
 
-from collections import OrderedDict
-
 import pytest
 import torch
 
@@ -9,21 +7,14 @@ from model.heads.part import PartHead
 from model.heads.semantic import DPC, DPC_DILATIONS, SemanticHead
 from model.losses import top_k_cross_entropy
 
+from tiny_nets import C, pyramid, train_losses
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
-C = 16
-
-
-def _pyramid(size=64, batch=1, seed=0):
-    g = torch.Generator().manual_seed(seed)
-    return OrderedDict((k, torch.randn(batch, C, size // s, size // s, generator=g)) for k, s in zip("0123", (4, 8, 16, 32)))
-
-
 def test_semantic_head_predicts_every_class_at_input_resolution():
     head = SemanticHead(C, num_classes=5, channels=8).eval()
-    assert head(_pyramid(96, batch=2)).shape == (2, 5, 96, 96)
+    assert head(pyramid(96, batch=2)).shape == (2, 5, 96, 96)
 
 
 def test_dpc_uses_the_five_documented_dilations_and_sees_far_context():
@@ -45,18 +36,11 @@ def test_part_head_is_the_semantic_architecture_with_part_classes():
 def test_semantic_head_learns_a_pixel_labelling():
     torch.manual_seed(0)
     head = SemanticHead(C, num_classes=3, channels=8)
-    pyramid = _pyramid(64, batch=2, seed=1)
+    features = pyramid(64, batch=2, seed=1)
     target = torch.zeros(2, 64, 64, dtype=torch.long)
     target[:, 10:40, 20:50] = 1
     target[1, 45:60, 5:25] = 2
-    opt = torch.optim.Adam(head.parameters(), lr=1e-2)
-    losses = []
-    for _ in range(25):
-        loss = top_k_cross_entropy(head(pyramid), target)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+    losses = train_losses(head.parameters(), lambda: top_k_cross_entropy(head(features), target))
     assert losses[-1] < 0.5 * losses[0]
 
 
@@ -87,7 +71,7 @@ def _targets():
 def test_instance_head_trains_with_torchvision_losses_also_on_an_image_without_objects():
     head = _instance_head().train()
     images = ImageList(torch.zeros(2, 3, 64, 64), [(64, 64), (64, 64)])
-    _, losses = head(images, _pyramid(64, batch=2), _targets())
+    _, losses = head(images, pyramid(64, batch=2), _targets())
     assert set(losses) == {"loss_objectness", "loss_rpn_box_reg", "loss_classifier", "loss_box_reg", "loss_mask"}
     assert all(torch.isfinite(v) for v in losses.values())
     sum(losses.values()).backward()
@@ -98,7 +82,7 @@ def test_instance_head_eval_respects_the_detection_budget():
     head = _instance_head(box_detections_per_img=5, box_score_thresh=0.0).eval()
     images = ImageList(torch.zeros(1, 3, 64, 64), [(64, 64)])
     with torch.no_grad():
-        detections, losses = head(images, _pyramid(64))
+        detections, losses = head(images, pyramid(64))
     d = detections[0]
     assert losses == {} and 0 < len(d["boxes"]) <= 5
     assert d["masks"].shape[1:] == (1, 28, 28) and float(d["masks"].min()) >= 0 and float(d["masks"].max()) <= 1

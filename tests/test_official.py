@@ -6,25 +6,20 @@ import json
 
 import numpy as np
 import pytest
-import torch
 from click.testing import CliRunner
 
-from model import EfficientPPS
-from model.data import image_tensor
 from model.export import checkpoint
-from model.synthetic import synthetic_scene
-from model.targets import targets_from_label_map
 from monitorgen.cli import main
 from monitorgen.formats import panoptic_parts as pp
 from monitorgen.formats.dataset import taxonomy_header
-from monitorgen.io import read_image, write_image, write_json
+from monitorgen.io import write_json
 from monitorgen.labels import LabelMap
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
+from tiny_nets import train_on_set, write_images
+
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
-TINY = dict(fpn_channels=16, head_channels=16, input_size=None, mask_head_channels=16, box_representation_size=64,
-            anchor_sizes=((16,), (32,), (64,), (128,)), rpn_batch_size_per_image=64, box_batch_size_per_image=32)
 OTHER_SET = Taxonomy(("floor", "wall"), ("vial", "swab", "syringe"),
                      (("vial", ("body", "cap")), ("syringe", ("barrel", "plunger", "cap"))), "other")
 
@@ -32,13 +27,7 @@ OTHER_SET = Taxonomy(("floor", "wall"), ("vial", "swab", "syringe"),
 def write_set(folder, name, n, seed, taxonomy, specs=True, size=96):
     """A test set as `monitorgen testsets` writes it: images, labels, dataset.json with the taxonomy and, with
     ``specs``, the toolkit's two YAML specs beside it (monitorgen.formats.panoptic_parts)."""
-    rng = np.random.default_rng(seed)
-    records = []
-    for i in range(n):
-        image, labels = synthetic_scene(rng, size, size, taxonomy=taxonomy)
-        write_image(folder / "images" / f"img_{i:05d}.png", (image.permute(1, 2, 0).numpy() * 255).round().astype(np.uint8))
-        labels.write(folder / "labels" / f"img_{i:05d}.png")
-        records.append({"file": f"images/img_{i:05d}.png", "label": f"labels/img_{i:05d}.png", "split": "test"})
+    records = write_images(folder, n, seed, size, taxonomy)
     write_json(folder / "dataset.json", {"format": "monitorgen-dataset", "version": 1, "testset": name,
                                          **taxonomy_header(taxonomy), "images": records})
     if specs:
@@ -53,18 +42,7 @@ def run(*args):
 def test_the_toolkit_scores_a_tiny_networks_predictions_as_we_do(tmp_path):
     t = default_taxonomy()
     d1 = write_set(tmp_path / "D1", "D1", 5, seed=1, taxonomy=t)
-    torch.manual_seed(0)
-    net = EfficientPPS(pretrained=True, **TINY).train()
-    names = [f"img_{i:05d}.png" for i in range(2)]
-    images = [image_tensor(read_image(d1 / "images" / n)) for n in names]
-    targets = [targets_from_label_map(LabelMap.read(d1 / "labels" / n), t) for n in names]
-    optimiser = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=3e-3)
-    for _ in range(30):
-        loss = sum(net(images, targets).values())
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-    checkpoint.save(tmp_path / "tiny.pt", net.eval())
+    checkpoint.save(tmp_path / "tiny.pt", train_on_set(d1, 30, t))
     out = tmp_path / "eval"
     result = run("--checkpoint", tmp_path / "tiny.pt", "--testset", d1, "--out", out, "--fusions", "M_B,M_P",
                  "--pictures", "0", "--official")
