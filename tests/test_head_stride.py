@@ -11,7 +11,7 @@ from model.heads.part import PartHead
 from model.heads.semantic import SemanticHead
 from model.losses import top_k_cross_entropy
 
-from tiny_nets import C, pyramid, train_losses
+from tiny_nets import C, labelling_losses, pyramid, train_losses
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
@@ -35,11 +35,7 @@ def test_stride_8_head_has_no_stride_4_branch_and_predicts_at_input_resolution()
 def test_stride_8_head_learns_a_pixel_labelling():
     torch.manual_seed(0)
     head = SemanticHead(C, num_classes=3, channels=8, output_stride=8)
-    features = pyramid(64, batch=2, seed=1)
-    target = torch.zeros(2, 64, 64, dtype=torch.long)
-    target[:, 10:40, 20:50] = 1
-    target[1, 40:60, 8:32] = 2
-    losses = train_losses(head.parameters(), lambda: top_k_cross_entropy(head(features), target))
+    losses = labelling_losses(head, (slice(40, 60), slice(8, 32)))
     assert losses[-1] < 0.5 * losses[0]
 
 

@@ -5,9 +5,8 @@ import torch
 
 from model.heads.part import PartHead
 from model.heads.semantic import DPC, DPC_DILATIONS, SemanticHead
-from model.losses import top_k_cross_entropy
 
-from tiny_nets import C, pyramid, train_losses
+from tiny_nets import C, labelling_losses, pyramid
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
@@ -35,12 +34,7 @@ def test_part_head_is_the_semantic_architecture_with_part_classes():
 
 def test_semantic_head_learns_a_pixel_labelling():
     torch.manual_seed(0)
-    head = SemanticHead(C, num_classes=3, channels=8)
-    features = pyramid(64, batch=2, seed=1)
-    target = torch.zeros(2, 64, 64, dtype=torch.long)
-    target[:, 10:40, 20:50] = 1
-    target[1, 45:60, 5:25] = 2
-    losses = train_losses(head.parameters(), lambda: top_k_cross_entropy(head(features), target))
+    losses = labelling_losses(SemanticHead(C, num_classes=3, channels=8), (slice(45, 60), slice(5, 25)))
     assert losses[-1] < 0.5 * losses[0]
 
 

@@ -2,6 +2,7 @@
 
 * :func:`pyramid`: a random feature pyramid as the FPN hands it to the dense heads (``C`` channels, strides 4 to 32);
 * :func:`train_losses`: a few optimiser steps on a loss, the loss of each step (a test asserts it fell);
+  :func:`labelling_losses`: those of a dense head learning a fixed pixel labelling;
 * :func:`write_images`: synthetic scenes (:func:`model.synthetic.synthetic_scene`) written as a test set's images
   and labels, the way ``monitorgen testsets`` lays them out;
 * :data:`TINY` and :func:`train_on_set`: the tiny EfficientPPS the evaluation tests score, trained on a set's first
@@ -19,6 +20,7 @@ import torch
 
 from model import EfficientPPS
 from model.data import image_tensor
+from model.losses import top_k_cross_entropy
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
 from monitorgen.io import read_image, write_image
@@ -53,6 +55,17 @@ def train_losses(parameters: Iterable[torch.nn.Parameter], loss: Callable[[], to
         opt.step()
         losses.append(float(value.detach()))
     return losses
+
+
+def labelling_losses(head: torch.nn.Module, second: tuple[slice, slice]) -> list[float]:
+    """``head``'s losses over :func:`train_losses`' 25 Adam steps learning a pixel labelling of a fixed 64 px
+    pyramid (seed 1, two images): class 1 in one rectangle of both, class 2 at ``second`` (rows, columns) of the
+    second image."""
+    features = pyramid(64, batch=2, seed=1)
+    target = torch.zeros(2, 64, 64, dtype=torch.long)
+    target[:, 10:40, 20:50] = 1
+    target[(1, *second)] = 2
+    return train_losses(head.parameters(), lambda: top_k_cross_entropy(head(features), target))
 
 
 def write_images(folder: Path, n: int, seed: int, size: int, taxonomy: Taxonomy | None = None) -> list[dict]:
