@@ -285,7 +285,7 @@ def main(out: Path, poses: int, textures: int, size: int, pose_index: int, confi
                + ", ".join(p.name for p in sorted(evaluation.glob("figure7_*.jpg"))) + ")")
     click.echo("\n" + clock.table())
     click.echo("\nThis was the demo scale (8 poses, a few minutes of training, 3 test images a set). The real run: "
-               "`make train` (40 poses, configs/default.toml at 320 px, <= 15 min), then `make eval` (D1-D4, "
+               "`make train` (40 poses, configs/default.toml at 480 px, <= 15 min), then `make eval` (D1-D4, "
                "50 images each at 480 px).")
 
 
