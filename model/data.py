@@ -5,9 +5,8 @@ item as the network's input (``[3, H, W]`` float in [0, 1], :func:`image_tensor`
 :func:`model.targets.targets_from_label_map` after :mod:`model.augment`, and the epoch samplers.
 Reads files only (never writes); imports only ``monitorgen.labels``, ``monitorgen.io``, ``monitorgen.errors``,
 ``monitorgen.taxonomy`` and ``monitorgen.formats`` from monitorgen (the dataset format is read from its JSON, not from
-monitorgen.dataset, which would pull in the mask pipeline). :func:`dataset_taxonomy` reads the classes and
-parts a dataset carries: its ``taxonomy`` table, else the older ``classes`` / ``parts`` / ``stuff_ids`` /
-``thing_ids`` / ``part_parent`` fields, else (a dataset older than both) the default taxonomy.
+monitorgen.dataset, which would pull in the mask pipeline); the classes and parts a dataset carries are read
+by the format's one reader, :func:`monitorgen.formats.dataset.dataset_taxonomy`.
 
 Augmentation randomness is a pure function of ``(seed, epoch, index)``: the sampler yields ``(index, epoch)``
 keys and each item seeds its own generator from them, so the draws do not depend on the number of
@@ -27,10 +26,9 @@ import torch
 from torch.utils.data import Dataset, Sampler
 
 from monitorgen.errors import MonitorgenError
-from monitorgen.formats.dataset import dataset_taxonomy as formats_dataset_taxonomy
+from monitorgen.formats.dataset import dataset_taxonomy
 from monitorgen.io import read_image, read_json
 from monitorgen.labels import LabelMap
-from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
 from .augment import AugmentConfig, augment
 from .targets import targets_from_label_map
@@ -62,35 +60,6 @@ def read_meta(root: str | Path) -> dict:
     if not isinstance(meta, dict) or meta.get("format") != DATASET_FORMAT or not isinstance(meta.get("images"), list):
         raise MonitorgenError(f"{path}: not a monitorgen dataset")
     return meta
-
-
-def dataset_taxonomy(meta: dict, where: str | Path = "dataset.json") -> Taxonomy:
-    """The taxonomy of a dataset from its ``dataset.json`` contents (module docstring); one line if inconsistent."""
-    if "taxonomy" in meta:  # what monitorgen.formats writes
-        return formats_dataset_taxonomy(meta, str(where))
-    classes = meta.get("classes")
-    if classes is None:
-        return default_taxonomy()
-    try:
-        classes = [str(c) for c in classes]
-        stuff_ids = [int(i) for i in meta.get("stuff_ids", [])]
-        thing_ids = [int(i) for i in meta["thing_ids"]]
-        parts = [str(p) for p in meta.get("parts", ["none"])]
-        parent = {int(k): int(v) for k, v in (meta.get("part_parent") or {}).items()}
-        plist: dict[str, list[str]] = {}
-        for pid in range(1, len(parts)):
-            cls = classes[parent[pid]]
-            plist.setdefault(cls, []).append(parts[pid].removeprefix(cls + "_"))
-        tax = Taxonomy(tuple(classes[i] for i in stuff_ids), tuple(classes[i] for i in thing_ids),
-                       tuple((c, tuple(p)) for c, p in plist.items()), str(meta.get("objects", "")))
-    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
-        raise MonitorgenError(f"{where}: its classes and parts do not form a taxonomy ({e!r})") from None
-    except MonitorgenError as e:
-        raise MonitorgenError(f"{where}: {e}") from None
-    if list(tax.semantic_classes) != classes or list(tax.part_classes) != parts or tax.part_parent != parent:
-        raise MonitorgenError(f"{where}: classes {classes} and parts {parts} are not in taxonomy order "
-                              "(void, stuff, things; parts by class)")
-    return default_taxonomy() if tax.same_ids(default_taxonomy()) else tax
 
 
 def items(root: str | Path, split: str, meta: dict | None = None) -> list[Item]:

@@ -27,7 +27,7 @@ scored (test sets hold only "test" images). Outputs, written atomically once eve
     EVAL/official.json, official.md   with ``--official``: the Panoptic Parts toolkit's own PartPQ of the same
                         predictions beside ours (:mod:`model.evaluation.official`)
 
-The classes scored are each set's own (its ``dataset.json`` taxonomy, :func:`model.data.dataset_taxonomy`); the
+The classes scored are each set's own (its ``dataset.json`` taxonomy, :func:`monitorgen.formats.dataset.dataset_taxonomy`); the
 table's columns are that taxonomy's classes, and the paper's figures appear only for the default taxonomy. A
 checkpoint trained on other classes than a set's is refused (one line), as is a root whose sets differ.
 All inputs (set names, folders, files, image sizes, the checkpoint) are checked before anything is written.
@@ -52,7 +52,7 @@ import torch
 from tqdm import tqdm
 
 from model.config import FUSIONS
-from model.data import dataset_taxonomy, image_tensor
+from model.data import image_tensor
 from model.evaluation.official import load_toolkit, official_markdown, official_results
 from model.evaluation.partpq import PartPQ
 from model.export import checkpoint as ckpt
@@ -140,7 +140,7 @@ def _read_set(folder: Path, name: str | None = None) -> TestSet:
     for k, im in enumerate(images):
         if not isinstance(im, dict) or not isinstance(im.get("label"), str) or not isinstance(im.get("file"), str):
             raise MonitorgenError(f"{path}: image record {k} lacks 'file' or 'label'")
-    return TestSet(name or str(meta.get("testset") or folder.name), folder, tuple(images), dataset_taxonomy(meta, path))
+    return TestSet(name or str(meta.get("testset") or folder.name), folder, tuple(images), D.dataset_taxonomy(meta, path))
 
 
 def _listed_sets(root: Path) -> list[tuple[str, Path]]:

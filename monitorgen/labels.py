@@ -155,6 +155,12 @@ def id_colours(fixed: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([fixed, instance_colours(n)[len(fixed):]])
 
 
+def class_colour(cid: int) -> list[int]:
+    """A class's overlay colour as a list (the datasets' and the toolkit specs' ``color``): the paper's where
+    :data:`SEMANTIC_COLOURS` has one, else a fixed golden-ratio hue (:func:`id_colours`, as the overlays draw it)."""
+    return [int(c) for c in id_colours(SEMANTIC_COLOURS, cid)[cid]]
+
+
 def colourise(labels: LabelMap, channel: str = "semantic") -> np.ndarray:
     """An RGB picture of one channel ("semantic", "instance" or "part"); a class or part id beyond the fixed
     colours gets its own hue (:func:`id_colours`)."""

@@ -109,22 +109,6 @@ def test_simulator_labels_are_the_capture_ground_truth(tiny_capture, tiny_datase
     assert bad.exit_code == 2 and not (tmp_path / "x").exists()
 
 
-def test_dataset_taxonomy_from_its_entry_from_the_older_fields_or_the_default():
-    from model.data import dataset_taxonomy
-    from monitorgen.formats.dataset import taxonomy_header
-    from monitorgen.taxonomy import Taxonomy
-
-    t = Taxonomy(("floor", "wall"), ("vial", "swab", "syringe"),
-                 (("vial", ("body", "cap")), ("syringe", ("barrel", "plunger", "cap"))), "other")
-    header = taxonomy_header(t)
-    assert dataset_taxonomy(header) == t
-    older = {k: v for k, v in header.items() if k != "taxonomy"}  # classes, parts, ids as datasets had them
-    assert dataset_taxonomy(older).same_ids(t)
-    assert dataset_taxonomy({"images": []}) == default_taxonomy()
-    with pytest.raises(MonitorgenError, match="not in taxonomy order"):
-        dataset_taxonomy({**older, "stuff_ids": [2, 1]}, "d/dataset.json")
-
-
 def test_prefetched_yields_the_same_items_in_order_and_raises_the_loaders_error():
     from model.data import prefetched
 

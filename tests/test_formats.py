@@ -312,3 +312,15 @@ def test_the_toolkit_scores_auto_labels_as_model_partpq_does(tiny_capture, tiny_
     assert tool.main([str(exact), str(tmp_path / "nowhere")]) == 2  # a missing prediction: one line
     assert tool.main([str(exact), str(tiny_dataset), "--json", str(tmp_path / "toolkit.json")]) == 0
     assert read_json(tmp_path / "toolkit.json") == theirs
+
+
+def test_dataset_taxonomy_from_its_entry_from_the_older_fields_or_the_default():
+    t = Taxonomy(("floor", "wall"), ("vial", "swab", "syringe"),
+                 (("vial", ("body", "cap")), ("syringe", ("barrel", "plunger", "cap"))), "other")
+    header = D.taxonomy_header(t)
+    assert D.dataset_taxonomy(header) == t
+    older = {k: v for k, v in header.items() if k != "taxonomy"}  # classes, parts, ids as datasets had them
+    assert D.dataset_taxonomy(older).same_ids(t)
+    assert D.dataset_taxonomy({"images": []}) == default_taxonomy()
+    with pytest.raises(MonitorgenError, match="not in taxonomy order"):
+        D.dataset_taxonomy({**older, "stuff_ids": [2, 1]}, "d/dataset.json")

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from monitorgen.errors import MonitorgenError
+from monitorgen.formats.dataset import dataset_taxonomy
 from monitorgen.io import atomic_write_bytes, read_json
 from monitorgen.taxonomy import Taxonomy
 
-from ..data import EvalSet, dataset_taxonomy, items, read_meta
+from ..data import EvalSet, items, read_meta
 from ..export import checkpoint as ckpt
 from ..train_config import TrainConfig, config_from_dict, load_config
 from .log import Log, log_columns

@@ -29,7 +29,7 @@ from monitorgen.errors import MonitorgenError
 from monitorgen.io import read_json
 from monitorgen.labels import LabelMap
 
-from ..data import dataset_taxonomy
+from monitorgen.formats.dataset import dataset_taxonomy
 
 SETS = ("D1", "D2", "D3", "D4")
 FOUND_SETS = ("D1", "D3")

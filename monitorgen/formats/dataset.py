@@ -51,13 +51,37 @@ MATTE_FORMAT = "16-bit gray PNG: opacity alpha * 65535"
 # --- the taxonomy in a dataset ---------------------------------------------------------------------------
 
 
-def dataset_taxonomy(meta: Mapping[str, Any], where: str = DATASET_JSON) -> Taxonomy:
-    """The taxonomy of a dataset's labels: its ``taxonomy`` entry, or the default one for a dataset written
-    before the taxonomy travelled with the data."""
+def dataset_taxonomy(meta: Mapping[str, Any], where: str | Path = DATASET_JSON) -> Taxonomy:
+    """The taxonomy of a dataset's labels, the one reader of it: its ``taxonomy`` entry; else, for a dataset
+    written before the taxonomy travelled whole, the version-1 tables (``classes``, ``stuff_ids``,
+    ``thing_ids``, ``parts``, ``part_parent``); else (older than both) the default taxonomy. Tables that do not
+    form a taxonomy in its order (void, stuff, things; parts by class) are one line naming ``where``."""
     doc = meta.get("taxonomy")
-    if doc is None:
+    if doc is not None:
+        return Taxonomy.from_dict(doc, f"{where}: taxonomy")
+    classes = meta.get("classes")
+    if classes is None:
         return default_taxonomy()
-    return Taxonomy.from_dict(doc, f"{where}: taxonomy")
+    try:
+        classes = [str(c) for c in classes]
+        stuff_ids = [int(i) for i in meta.get("stuff_ids", [])]
+        thing_ids = [int(i) for i in meta["thing_ids"]]
+        parts = [str(p) for p in meta.get("parts", ["none"])]
+        parent = {int(k): int(v) for k, v in (meta.get("part_parent") or {}).items()}
+        plist: dict[str, list[str]] = {}
+        for pid in range(1, len(parts)):
+            cls = classes[parent[pid]]
+            plist.setdefault(cls, []).append(parts[pid].removeprefix(cls + "_"))
+        tax = Taxonomy(tuple(classes[i] for i in stuff_ids), tuple(classes[i] for i in thing_ids),
+                       tuple((c, tuple(p)) for c, p in plist.items()), str(meta.get("objects", "")))
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
+        raise MonitorgenError(f"{where}: its classes and parts do not form a taxonomy ({e!r})") from None
+    except MonitorgenError as e:
+        raise MonitorgenError(f"{where}: {e}") from None
+    if list(tax.semantic_classes) != classes or list(tax.part_classes) != parts or tax.part_parent != parent:
+        raise MonitorgenError(f"{where}: classes {classes} and parts {parts} are not in taxonomy order "
+                              "(void, stuff, things; parts by class)")
+    return default_taxonomy() if tax.same_ids(default_taxonomy()) else tax
 
 
 def background_class(taxonomy: Taxonomy) -> int:
@@ -66,12 +90,6 @@ def background_class(taxonomy: Taxonomy) -> int:
     if "table" in taxonomy.stuff:
         return taxonomy.class_id("table")
     return taxonomy.stuff_ids[0] if taxonomy.stuff_ids else VOID
-
-
-def class_colour(cid: int) -> list[int]:
-    """A class's overlay colour: the paper's where :data:`monitorgen.labels.SEMANTIC_COLOURS` has one, else
-    a fixed golden-ratio hue (:func:`monitorgen.labels.id_colours`, as the overlays draw it)."""
-    return [int(c) for c in L.id_colours(L.SEMANTIC_COLOURS, cid)[cid]]
 
 
 def panoptic_parts_table(taxonomy: Taxonomy) -> dict[str, Any]:
@@ -131,7 +149,7 @@ def coco_categories(taxonomy: Taxonomy) -> list[dict]:
     things = set(taxonomy.thing_ids)
     return [
         {"id": cid, "name": name, "supercategory": "medical" if cid in things else "cell",
-         "isthing": int(cid in things), "color": class_colour(cid)}
+         "isthing": int(cid in things), "color": L.class_colour(cid)}
         for cid, name in enumerate(taxonomy.semantic_classes) if cid != VOID
     ]
 

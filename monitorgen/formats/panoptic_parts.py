@@ -32,9 +32,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from PIL import Image
 
-from ..io import atomic_write_bytes
-from ..labels import LabelMap
+from ..io import atomic_write_bytes, write_json
+from ..labels import LabelMap, class_colour
 from ..taxonomy import Taxonomy
 
 DATASET_SPEC = "panoptic_parts_datasetspec.yaml"
@@ -50,12 +51,6 @@ def fits(taxonomy: Taxonomy) -> bool:
         len(p) <= TOOLKIT_MAX for p in taxonomy.parts_of.values())
 
 
-def _colour(cid: int) -> list[int]:
-    from .dataset import class_colour
-
-    return class_colour(cid)
-
-
 def dataset_spec(taxonomy: Taxonomy) -> dict[str, Any]:
     """The toolkit's dataset spec of ``taxonomy`` (``DatasetSpec`` keys)."""
     names = taxonomy.semantic_classes
@@ -69,7 +64,7 @@ def dataset_spec(taxonomy: Taxonomy) -> dict[str, Any]:
         "scene_class2part_classes": {names[c]: [taxonomy.part_name(p) for p in taxonomy.parts_of.get(c, ())]
                                      for c in range(1, len(names))},
         "scene_classes_with_instances": [names[c] for c in taxonomy.thing_ids],
-        "scene_class2color": {names[c]: _colour(c) for c in range(1, len(names))},
+        "scene_class2color": {names[c]: class_colour(c) for c in range(1, len(names))},
     }
 
 
@@ -206,10 +201,6 @@ def write_toolkit_inputs(out: str | Path, taxonomy: Taxonomy, ground_truth: dict
     ``out/gt/<name>.tif`` (:func:`toolkit_uids`, 32-bit), ``out/pred/<name>.png`` (:func:`toolkit_prediction`)
     and ``out/images.json`` (``{"images": [{"id": name}]}``). Returns the three paths (``pred`` even when no
     predictions are given, for a caller that writes them later)."""
-    from PIL import Image  # the toolkit's own image library (it reads these files with it)
-
-    from ..io import write_json
-
     out = Path(out)
     gt_dir, pred_dir = out / "gt", out / "pred"
     for d in (gt_dir, pred_dir):
