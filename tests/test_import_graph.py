@@ -1,7 +1,7 @@
-"""The import graph of ``model/`` (read from the sources, nothing imported; imports inside functions count too):
-``model`` takes from monitorgen only its ground floor and ``formats``, which take nothing from ``model``
-(docs/design.md), and no module of ``model`` reaches itself again through the modules it imports. Together
-these leave no import circle through ``model``."""
+"""The import graph of ``model/`` and ``monitorgen/`` (read from the sources, nothing imported; imports inside
+functions count too): ``model`` takes from monitorgen only its ground floor and ``formats``, which take nothing
+from ``model`` (docs/design.md), and no module of ``model`` or of ``monitorgen`` reaches itself again through the
+modules it imports: no import circle anywhere in the two packages."""
 
 import ast
 from pathlib import Path
@@ -84,3 +84,10 @@ def test_no_import_circle_in_model():
     edges = {m: {d for d in deps if d.startswith("model")} for m, deps in graph().items() if m.startswith("model")}
     assert not circles(edges), circles(edges)[:5]
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]  # the walk does find one
+
+
+def test_no_import_circle_in_monitorgen():
+    edges = {m: {d for d in deps if d.startswith("monitorgen")} for m, deps in graph().items()
+             if m.startswith("monitorgen")}
+    assert "monitorgen.capture" in edges and "monitorgen.formats.dataset" in edges["monitorgen.dataset"]
+    assert not circles(edges), circles(edges)[:5]
