@@ -16,6 +16,11 @@ says so (``labelled_by: "outlines"``, the ``classes`` it was given, and ``ends``
 decided the end of each box whose class has a part at one end, or ``"none"``); a placed pose's record is as
 before.
 
+What each pose holds (its object records, or its classes) is checked for every pose before a frame is read
+(:func:`monitorgen.formats.manifest.objects_problem`): a record with neither a whole pose nor a class, a class
+the taxonomy lacks, stops the run with one line and nothing written. A pose whose frames or camera are bad is
+skipped with its reason (``--strict``: the run stops).
+
 Class and part ids come from the capture's taxonomy (the manifest's ``taxonomy``; the default one for an older
 manifest), never from constants. Every file is written under a temporary name and renamed; a pose counts as
 done only when its record is written, after all its files, so a kill loses at most the pose in flight and a
@@ -37,7 +42,8 @@ from .formats import dataset as D
 from .formats.dataset import FORMAT, VERSION, PoseSkipped, read_dataset, split_poses  # noqa: F401  (re-exported)
 from .formats.dataset import read_frame, read_frames, write_pose_images
 from .formats.manifest import pose_index as capture_index, pose_problem, read_manifest  # noqa: F401
-from .formats.manifest import class_names_problem, manifest_taxonomy, pose_free_classes, too_many_instances
+from .formats.manifest import class_names_problem, manifest_taxonomy, objects_problem, pose_free_classes
+from .formats.manifest import too_many_instances
 from .io import atomic_write_bytes, encode_image, read_json, write_json
 from .mask.config import MaskConfig
 from .mask.pipeline import Camera, PlacedObject, PoseMasks, mask_pose
@@ -218,9 +224,11 @@ def build_dataset(config: DatasetConfig, progress: bool = True) -> MaskReport:
         if why:
             raise MonitorgenError(f"--classes {why} (the capture's object set)")
         config = replace(config, classes=tuple(sorted(set(config.classes))))
+    # What is in each pose (placed objects, or classes) is checked for every pose before anything is written.
     crowded = next((why for why in map(too_many_instances, manifest["poses"]) if why), None)
-    if crowded:
-        raise MonitorgenError(f"{capture / 'manifest.json'}: {crowded}")
+    unusable = crowded or objects_problem(manifest["poses"], taxonomy, config.classes)
+    if unusable:
+        raise MonitorgenError(f"{capture / 'manifest.json'}: {unusable}")
     fingerprint = json.loads(json.dumps(_fingerprint(manifest, config)))  # as it reads back (tuples -> lists)
     stamp = out / D.FINGERPRINT
     D.check_dataset_out(out, fingerprint)

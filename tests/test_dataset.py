@@ -183,7 +183,7 @@ def test_mask_labels_a_capture_whose_objects_name_only_their_class(tiny_capture,
     from monitorgen.dataset import read_dataset
     from monitorgen.formats.dataset import label_rng
     from monitorgen.mask.config import MaskConfig
-    from monitorgen.mask.pipeline import Camera
+    from monitorgen.geometry import Camera
     from monitorgen.mask.poseless import mask_pose_without_poses
     from monitorgen.quality import match_instances
 
@@ -233,11 +233,11 @@ def test_a_pose_listing_only_its_classes_and_the_classes_option(tiny_capture, co
 
     _edit_objects(cap, drop)
     first, second = named
+    # the second names nothing: one line, exit 2, nothing written (not a dataset without it)
     result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds"), "--no-quality"])
-    assert result.exit_code == 0, result.output
-    meta = read_json(tmp_path / "ds" / "dataset.json")
-    assert [s["pose"] for s in meta["skipped"]] == [second] and "'classes'" in meta["skipped"][0]["reason"]
-    assert read_json(tmp_path / "ds" / "poses" / f"{first}.json")["classes"] == named[first]
+    last = result.output.strip().splitlines()[-1]
+    assert result.exit_code == 2 and last.startswith("Error: ") and second in last and "--classes" in last
+    assert not (tmp_path / "ds").exists()
     result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds2"), "--no-quality",
                                        "--classes", ",".join(named[second])])
     assert result.exit_code == 0, result.output
@@ -253,11 +253,17 @@ def test_a_pose_listing_only_its_classes_and_the_classes_option(tiny_capture, co
     ("placed_and_not", "names only its class"),
 ])
 def test_an_object_record_without_a_usable_class_is_one_line(fault, said, tiny_capture, copy_capture, tmp_path):
-    def edit(pose):
-        if fault == "placed_and_not":
-            pose["objects"][0] = {"class": pose["objects"][0]["class"]}
-            return
+    seen = []
+
+    def edit(pose):  # the first pose's records name their classes; the second's first record is at fault
+        seen.append(pose["id"])
+        placed = dict(pose["objects"][-1])
         _class_only(pose)
+        if len(seen) == 1:
+            return
+        if fault == "placed_and_not":
+            pose["objects"][-1] = placed  # one placed record among class-only ones
+            return
         o = pose["objects"][0]
         if fault == "no_class":
             pose["objects"][0] = {}
@@ -273,8 +279,8 @@ def test_an_object_record_without_a_usable_class_is_one_line(fault, said, tiny_c
         result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds"), *extra])
         assert result.exit_code == 2 and "Traceback" not in result.output
         last = result.output.strip().splitlines()[-1]
-        assert last.startswith("Error: ") and said in last and "object #0" in last and len(last) < 300
-        assert not (tmp_path / "ds").exists()
+        assert last.startswith("Error: ") and said in last and "object #0" in last and seen[1] in last
+        assert len(last) < 300 and not (tmp_path / "ds").exists()
 
 
 def test_classes_option_naming_no_thing_class_is_one_line(tiny_capture, tmp_path):

@@ -1,6 +1,7 @@
 """``monitorgen mask`` on captures written by another tool: every manifest field the mask reads is checked
-the same way (a pose with a bad field is skipped with a one-line reason, or with ``--strict`` stops the
-run: exit 2, nothing written), and a run that labels nothing fails naming the first reason."""
+the same way (a pose with a bad frame, camera or id field is skipped with a one-line reason, or with
+``--strict`` stops the run: exit 2, nothing written; a bad object record stops every run the same way), and a
+run that labels nothing fails naming the first reason."""
 
 from __future__ import annotations
 
@@ -42,6 +43,9 @@ FAULTS = {
     "width_not_integer": (lambda p: p["camera"].update(width=12.5), "'width'"),
     "no_textured": (lambda p: p.update(textured=[]), "'textured'"),
     "no_blue": (lambda p: p.pop("blue"), "'blue'"),
+}
+# What a pose holds (its object records): one wrong stops every run, nothing written.
+OBJECT_FAULTS = {
     "no_objects": (lambda p: p.pop("objects"), "'objects'"),
     "object_without_pose": (lambda p: p["objects"][0].pop("quat_wxyz"), "'quat_wxyz'"),
     "object_unknown_class": (lambda p: p["objects"][0].update(class_id=9), "'class_id'"),
@@ -69,6 +73,19 @@ def test_a_bad_field_skips_its_pose_with_one_line_or_stops_a_strict_run(fault, t
     last = _one_error_line(_mask(cap, tmp_path / "strict", "--strict"))
     assert named in last
     assert not (tmp_path / "strict").exists()  # nothing written
+
+
+@pytest.mark.parametrize("fault", sorted(OBJECT_FAULTS))
+def test_a_bad_object_record_stops_the_run_with_one_line_and_nothing_written(fault, tiny_capture, copy_capture,
+                                                                            tmp_path):
+    edit, named = OBJECT_FAULTS[fault]
+    cap = copy_capture(tiny_capture)
+    _edit_manifest(cap, lambda poses: edit(poses[1]))  # the second pose: the first is fine
+    assert named in pose_problem(read_json(cap / "manifest.json")["poses"][1], 1)
+    for extra in ((), ("--strict",), ("--workers", "2")):
+        last = _one_error_line(_mask(cap, tmp_path / "ds", *extra))
+        assert named in last and "pose_00001" in last and "manifest.json" in last
+        assert not (tmp_path / "ds").exists()
 
 
 def test_a_run_that_labels_nothing_fails_naming_the_first_reason_and_writes_nothing(tiny_capture, copy_capture,

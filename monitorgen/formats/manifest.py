@@ -245,7 +245,8 @@ def _placed_problem(o: dict, thing_ids: list[int]) -> str | None:
 def _objects_problem(pose: dict, where: str, tax: Taxonomy, classes: tuple[str, ...]) -> str | None:
     """The first thing wrong with a pose's ``objects`` and ``classes`` (see :func:`pose_free_classes`)."""
     if "objects" not in pose and "classes" not in pose and not classes:
-        return f"{where} record lacks 'objects' (its placed objects, or 'classes': the classes present)"
+        return (f"{where} record lacks 'objects' (its objects, placed or by 'class') and 'classes' (the classes "
+                "present); or give them with --classes")
     objects = pose.get("objects", [])
     if not isinstance(objects, list):
         return f"{where}: 'objects' must be a list of placed objects"
@@ -267,6 +268,26 @@ def _objects_problem(pose: dict, where: str, tax: Taxonomy, classes: tuple[str, 
             return f"{where}: object #{j} {why}"
         if name is not None and "classes" in pose and name not in pose["classes"]:
             return f"{where}: object #{j} is a {name}, which the pose's 'classes' {pose['classes']} lacks"
+    return None
+
+
+def objects_problem(poses: Any, taxonomy: Taxonomy | None = None, classes: tuple[str, ...] = ()) -> str | None:
+    """The first pose (of a manifest's ``poses``) whose object records say no usable "what is here": a
+    record with neither a whole pose nor a class, a class not in ``taxonomy``, a pose mixing placed and
+    class-only records, a pose naming no object and no class without ``classes``; else None.
+
+    Unlike a frame or a camera, which a rig can lose for one pose, these records are the labelling's
+    vocabulary: one wrong stops ``monitorgen mask`` before anything is written (a skipped pose would leave
+    a dataset missing what a typo hid)."""
+    tax = taxonomy or default_taxonomy()
+    for index, pose in enumerate(poses if isinstance(poses, list) else []):
+        if not isinstance(pose, dict):
+            continue  # not a record: a pose problem (skipped), not a question of its objects
+        pid = pose.get("id")
+        where = f"pose {pid}" if isinstance(pid, str) and pid else f"pose #{index}"
+        why = _objects_problem(pose, where, tax, tuple(classes))
+        if why:
+            return why
     return None
 
 
