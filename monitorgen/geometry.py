@@ -1,8 +1,9 @@
 """Camera and rotation maths: the pinhole camera, rigid transforms, quaternions.
 
 Owns the formulas that the capture, the mask pipeline, the depth labels, the depth sensor and the scene
-description share. Pure numpy; knows nothing of MuJoCo, files or labels (callers read the field of view
-and the poses from their models and manifests).
+description share, and :class:`Camera`, the pinhole camera of one pose (``K``, pose and image size, as a
+capture manifest's pose record holds them) that the mask pipeline projects with. Pure numpy; knows nothing
+of MuJoCo, files or labels (callers read the field of view and the poses from their models and manifests).
 
 Camera frame (OpenCV): x right, y down, z forward; pixel (u, v) = (column, row), pixel centres at whole
 numbers. A pose ``world_T_camera`` is the 4 x 4 matrix ``[[R, t], [0, 1]]`` taking camera points to the
@@ -41,6 +42,9 @@ holds an inverted pose applies it with :func:`transform` rather than :func:`to_c
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -115,3 +119,28 @@ def quat_multiply(a, b) -> tuple[float, float, float, float]:
     bw, bx, by, bz = b
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: intrinsics ``K`` (3 x 3), pose ``world_T_camera`` (4 x 4, OpenCV axes: x right, y down,
+    z forward) and image size, as a capture manifest's pose record carries them (``from_manifest``)."""
+
+    K: np.ndarray
+    world_T_camera: np.ndarray
+    width: int
+    height: int
+
+    @classmethod
+    def from_manifest(cls, record: dict) -> "Camera":
+        return cls(np.asarray(record["K"], float), np.asarray(record["world_T_camera"], float),
+                   int(record["width"]), int(record["height"]))
+
+    @cached_property
+    def camera_T_world(self) -> np.ndarray:
+        """The inverse pose (computed once per camera)."""
+        return np.linalg.inv(self.world_T_camera)
+
+    def project(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (N x 2) of world points (N x 3), and which lie in front of the camera."""
+        return pinhole(transform(points_world, self.camera_T_world), self.K)

@@ -17,10 +17,12 @@ import numpy as np
 import pytest
 
 from monitorgen import labels as L
+from monitorgen.geometry import Camera
 from monitorgen.io import read_image, read_json
 from monitorgen.mask.closing import close_regions_apart
 from monitorgen.mask.config import MaskConfig
-from monitorgen.mask.pipeline import Camera, PlacedObject, mask_pose
+from monitorgen.mask.pipeline import mask_pose
+from monitorgen.mask.placed import PlacedObject
 
 from conftest import make_tiny_capture
 

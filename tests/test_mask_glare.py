@@ -27,10 +27,12 @@ import pytest
 from monitorgen import labels as L
 from monitorgen.config import SceneConfig
 from monitorgen.formats.dataset import background_class
+from monitorgen.geometry import Camera
 from monitorgen.io import read_image, read_json
 from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
-from monitorgen.mask.pipeline import Camera, PlacedObject, mask_pose
+from monitorgen.mask.pipeline import mask_pose
+from monitorgen.mask.placed import PlacedObject
 from monitorgen.taxonomy import Taxonomy
 
 from conftest import make_tiny_capture

@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 from monitorgen import labels as L
+from monitorgen.geometry import Camera
 from monitorgen.io import read_image, read_json
 from monitorgen.mask.config import MaskConfig
-from monitorgen.mask.pipeline import Camera, PlacedObject, footprint, mask_pose
+from monitorgen.mask.pipeline import mask_pose
+from monitorgen.mask.placed import FilmFootprint, PlacedObject, footprint
 
 
 def scaled_goal(goal: float, side: int) -> float:
@@ -195,7 +197,7 @@ def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(fil
     import cv2
 
     from monitorgen.mask import steps
-    from monitorgen.mask.pipeline import FilmFootprint, _recover_films
+    from monitorgen.mask.pipeline import _recover_films
 
     blue, black, box, screen = _glare_pair(film)
     cfg = MaskConfig().scaled(128, 128)

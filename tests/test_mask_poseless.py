@@ -16,9 +16,11 @@ from conftest import make_tiny_capture
 from monitorgen import labels as L
 from monitorgen.config import SceneConfig
 from monitorgen.formats.dataset import label_rng
+from monitorgen.geometry import Camera
 from monitorgen.io import read_image, read_json
 from monitorgen.mask.config import ClassCue, MaskConfig
-from monitorgen.mask.pipeline import Camera, PlacedObject, footprint, mask_pose
+from monitorgen.mask.pipeline import mask_pose
+from monitorgen.mask.placed import PlacedObject, footprint
 from monitorgen.mask.poseless import (box_from_outline, classify, end_cue, label_without_poses,
                                       mask_pose_without_poses, outline_objects, outline_objects_as_placed,
                                       split_by_shape)

@@ -36,6 +36,7 @@ from ..errors import MonitorgenError
 from ..formats import dataset as D
 from ..formats.manifest import manifest_taxonomy, read_manifest, too_many_instances
 from ..geometry import project, unit_quat_matrix
+from ..mask.placed import PlacedObject
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps as S
 from .pointcloud import from_depth
@@ -202,8 +203,6 @@ class PoseLabels:
 def _footprints(placed: list[dict], K: np.ndarray, world_T_camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Label image of the placed objects' projected bounding boxes (index + 1; 0 = none; later on top)."""
     import cv2
-
-    from ..mask.pipeline import PlacedObject
 
     feet = np.zeros(shape, np.int32)
     for i, rec in enumerate(placed):
