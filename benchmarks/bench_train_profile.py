@@ -1,10 +1,12 @@
 """Where a training step's time goes, per stage, and A/B variants of the step timed in the same run.
 
 ``python -m benchmarks train_profile`` (in ``make bench``: the profile and the default variants below) or
-``python -m benchmarks.bench_train_profile [--dataset DS] [--variant NAME=KEY=VALUE[,KEY=VALUE]]... [--steps N]``. One step is one optimiser step of the engine at
-``make train``'s config (configs/default.toml: batch 4 at 320 px, 2 threads): forward, loss, backward, gradient
-clipping, AdamW. The batch is real: augmented images of ``make train``'s dataset (``out/train/dataset``) when it
-exists, synthetic scenes (model.synthetic) otherwise: the RoI heads' cost depends on the number of objects.
+``python -m benchmarks.bench_train_profile [--dataset DS] [--weights CKPT] [--variant NAME=KEY=VALUE[,KEY=VALUE]]...
+[--steps N]``. One step is one optimiser step of the engine at ``make train``'s config (configs/default.toml:
+batch 4 at 480 px, 2 threads): forward, loss, backward, gradient clipping, AdamW. The batch is real: augmented
+images of ``make train``'s dataset (``out/train/dataset``) when it exists, synthetic scenes (model.synthetic)
+otherwise: the RoI heads' cost depends on the number of objects. The network starts fresh (seed 0) or from a
+trained checkpoint's weights (``--weights``: a trained RPN's proposals give the mask head its positive RoIs).
 
 Attribution (CPU milliseconds per step, torch.profiler over ``--steps`` steps after a warm-up step):
 
@@ -36,6 +38,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 from model.data import TrainSet, collate
 from model.efficientpps import EfficientPPS
 from model.engine.optim import build_optimizer
+from model.export import checkpoint
 from model.losses import PartLoss
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
@@ -151,9 +154,12 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
 class Step:
     """The engine's optimiser step (train_one_epoch's body on the CPU) for one config."""
 
-    def __init__(self, config: TrainConfig, images, targets, taxonomy, bench: dict[str, str] | None = None) -> None:
+    def __init__(self, config: TrainConfig, images, targets, taxonomy, bench: dict[str, str] | None = None,
+                 weights: Path | None = None) -> None:
         torch.manual_seed(0)
         self.net = EfficientPPS(config.model, taxonomy=taxonomy).train()
+        if weights is not None:
+            self.net.load_state_dict(checkpoint.read(weights)["state_dict"])
         self.net.part_loss = PartLoss(config.part_class_balance, config.part_lovasz_weight)
         self.optimizer = build_optimizer(self.net, config)
         self.foreach = (bench or {}).get("bench.optimizer") != "loop"
@@ -262,14 +268,15 @@ def data_ms(config: TrainConfig, dataset: Path | None, n: int = 8) -> dict | Non
                                                                    ("targets", targ))}
 
 
-def ab(variants: dict[str, list[str]], config_path: Path, dataset: Path | None, rounds: int) -> dict:
+def ab(variants: dict[str, list[str]], config_path: Path, dataset: Path | None, rounds: int,
+       weights: Path | None = None) -> dict:
     """Images/s of the baseline and each variant, round-robin; ratio = median per-round time ratio."""
     base = load_config(config_path)
     images, targets, taxonomy, _ = batch_from(base, dataset)
-    steps = {"baseline": Step(base, images, targets, taxonomy)}
+    steps = {"baseline": Step(base, images, targets, taxonomy, weights=weights)}
     for name, overrides in variants.items():
         config_overrides, bench = split_overrides(overrides)
-        steps[name] = Step(load_config(config_path, config_overrides), images, targets, taxonomy, bench)
+        steps[name] = Step(load_config(config_path, config_overrides), images, targets, taxonomy, bench, weights)
     for s in steps.values():
         s()
     times: dict[str, list[float]] = {k: [] for k in steps}
@@ -298,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG)
     p.add_argument("--dataset", type=Path, default=DEFAULT_DATASET)
+    p.add_argument("--weights", type=Path, default=None, help="a trained checkpoint's weights (default: fresh)")
     p.add_argument("--steps", type=int, default=3, help="profiled steps (after one warm-up)")
     p.add_argument("--rounds", type=int, default=4, help="A/B rounds (one step of each variant per round)")
     p.add_argument("--variant", action="append", default=None,
@@ -310,16 +318,17 @@ def main(argv: list[str] | None = None) -> int:
     config = load_config(args.config)
     dataset = args.dataset if (args.dataset / "dataset.json").is_file() else None
     result: dict = {"config": str(args.config), "threads": args.threads, "batch_size": config.batch_size,
-                    "input_size": config.model.input_size, "torch": torch.__version__}
+                    "input_size": config.model.input_size, "torch": torch.__version__,
+                    "weights": None if args.weights is None else str(args.weights)}
     if not args.no_profile:
         images, targets, taxonomy, source = batch_from(config, dataset)
         result["batch"] = source
-        result["profile"] = profile_step(Step(config, images, targets, taxonomy), args.steps)
+        result["profile"] = profile_step(Step(config, images, targets, taxonomy, weights=args.weights), args.steps)
         result["data_ms_per_image"] = data_ms(config, dataset)
         _print_profile(result)
     variants = dict(_parse_variant(v) for v in (DEFAULT_VARIANTS if args.variant is None else args.variant))
     if variants:
-        result["ab"] = ab(variants, args.config, dataset, args.rounds)
+        result["ab"] = ab(variants, args.config, dataset, args.rounds, args.weights)
         for name, r in result["ab"].items():
             current = f"  (current path x{r['current_path_speedup']:.2f})" if "current_path_speedup" in r else ""
             print(f"{name:24s} step {r['step_s']:6.3f} s  {r['images_per_s']:5.2f} images/s  "

@@ -7,7 +7,9 @@ checks each new path against them (the same values and gradients to float tolera
   assignment (:mod:`model.losses` sets the ignored pixels to -inf and uses ``masked_fill``);
 * ``heads``: the semantic and part classifiers on the concat of the trunk's maps upsampled to 1/4
   (:func:`model.heads.semantic.classify_trunk` classifies each map first and upsamples the few logits);
-* ``activations``: the backbone's ReLU6 in place in training (autograd then copies each one's input first).
+* ``activations``: the backbone's ReLU6 in place in training (autograd then copies each one's input first);
+* ``roi_align``: torchvision's RoIAlign backward on one thread (:mod:`model.heads.roi_align` splits it by
+  channels over the intra-op threads; the same gradient to the bit).
 
 Nothing here is used by training itself.
 """
@@ -26,10 +28,11 @@ import model.heads.part
 import model.heads.semantic
 import model.losses
 from model.backbone import set_inplace_activations
+from model.heads.roi_align import MultiScaleRoIAlign
 from model.heads.semantic import classify, concat_trunk
 from model.losses import IGNORE_INDEX
 
-LEGACY_PATHS = ("losses", "heads", "activations")
+LEGACY_PATHS = ("losses", "heads", "activations", "roi_align")
 
 
 def indexed_top_k_mean(per_pixel: torch.Tensor, valid: torch.Tensor, top_fraction: float) -> torch.Tensor:
@@ -84,4 +87,8 @@ def legacy(net: torch.nn.Module, names: list[str]) -> Iterator[None]:
         if "activations" in names:
             set_inplace_activations(net.backbone, True)
             stack.callback(net.backbone.train, net.backbone.training)
+        if "roi_align" in names:
+            for pool in (m for m in net.modules() if isinstance(m, MultiScaleRoIAlign)):
+                stack.callback(setattr, pool, "parallel_backward", pool.parallel_backward)
+                pool.parallel_backward = False
         yield

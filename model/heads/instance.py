@@ -3,7 +3,8 @@
 * RPN: torchvision's ``AnchorGenerator`` and ``RegionProposalNetwork`` with a depthwise separable RPN head
   (EfficientPS replaces Mask R-CNN's standard convs by separable ones; a full 3 x 3 conv over the stride-4
   level would cost more than the backbone on CPU).
-* RoI heads: torchvision's ``RoIHeads`` with ``MultiScaleRoIAlign`` over the four FPN levels, ``TwoMLPHead`` +
+* RoI heads: torchvision's ``RoIHeads`` with ``MultiScaleRoIAlign`` over the four FPN levels (its backward on all
+  intra-op threads in training, the same gradient: :mod:`model.heads.roi_align`), ``TwoMLPHead`` +
   ``FastRCNNPredictor`` for boxes, and a mask head of depthwise separable 3 x 3 convs at 14 x 14 feeding
   ``MaskRCNNPredictor`` (transposed conv x2, 1 x 1 conv -> 28 x 28 mask logits per class).
 * Proposal and detection counts are sized for scenes with a few objects (see the config): torchvision's COCO
@@ -26,9 +27,9 @@ from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHe
 from torchvision.models.detection.image_list import ImageList
 from torchvision.models.detection.mask_rcnn import MaskRCNNPredictor
 from torchvision.models.detection.roi_heads import RoIHeads
-from torchvision.ops import MultiScaleRoIAlign
 
 from ..layers import SeparableConv
+from .roi_align import MultiScaleRoIAlign
 from .rpn import TopKFirstRPN
 
 LEVELS = ["0", "1", "2", "3"]
