@@ -34,6 +34,7 @@ from .formats.dataset import dataset_taxonomy, read_dataset
 from .formats.manifest import pose_classes, pose_index, read_manifest
 from .errors import MonitorgenError
 from .io import read_json, write_json
+from .taxonomy import Taxonomy
 
 GOALS = {"object_iou": 0.98, "seal_iou": 0.95}
 
@@ -116,11 +117,78 @@ def match_instances(pred: L.LabelMap, gt: L.LabelMap, threshold: float = 0.5,
     return len(g), found, len(p) - len(matched)
 
 
+def _any_class(lm: L.LabelMap, thing_ids) -> L.LabelMap:
+    """``lm`` with every thing class as the first thing id (instances and parts kept): class-agnostic."""
+    sem = np.where(np.isin(lm.semantic, thing_ids), thing_ids[0], lm.semantic).astype(np.uint8)
+    return L.LabelMap(sem, lm.instance, lm.part)
+
+
+@dataclass
+class _Scores:
+    """One labelling path's counts over poses: IoU per class (and boundary F) and per part, the objects of
+    any class (every thing pixel against every thing pixel), instances found with their class and
+    detected whatever their class (both at IoU >= 0.5), spurious predictions."""
+
+    tax: Taxonomy
+    tolerance: int = 2
+    cls: dict = field(default_factory=dict)
+    bnd: dict = field(default_factory=dict)
+    parts: dict = field(default_factory=dict)
+    objects: _Counts = field(default_factory=_Counts)
+    visible: int = 0
+    found: int = 0
+    detected: int = 0
+    spurious: int = 0
+
+    def __post_init__(self) -> None:
+        self.cls = {c: _Counts() for c in range(1, self.tax.num_semantic)}
+        self.bnd = {c: _Boundary() for c in range(1, self.tax.num_semantic)}
+        self.parts = {p: _Counts() for p in range(1, self.tax.num_parts)}
+
+    def add(self, pred: L.LabelMap, gt: L.LabelMap) -> tuple[float, int]:
+        """Count one pose; returns (its worst thing class IoU, its visible instances not found)."""
+        things = list(self.tax.thing_ids)
+        worst = 1.0
+        for c in self.cls:
+            pm, gm = pred.semantic == c, gt.semantic == c
+            self.cls[c].add(pm, gm)
+            b = self.bnd[c]
+            for attr, v in zip(("pred_hit", "pred_total", "gt_hit", "gt_total"),
+                               boundary_counts(pm, gm, self.tolerance)):
+                setattr(b, attr, getattr(b, attr) + v)
+            u = int((pm | gm).sum())
+            if c in things and u:
+                worst = min(worst, int((pm & gm).sum()) / u)
+        for p in self.parts:
+            self.parts[p].add(pred.part == p, gt.part == p)
+        self.objects.add(np.isin(pred.semantic, things), np.isin(gt.semantic, things))
+        n_gt, n_found, n_spur = match_instances(pred, gt, thing_ids=things)
+        self.detected += match_instances(_any_class(pred, things), _any_class(gt, things),
+                                         thing_ids=things[:1])[1]
+        self.visible, self.found, self.spurious = self.visible + n_gt, self.found + n_found, self.spurious + n_spur
+        return worst, n_gt - n_found
+
+    @property
+    def class_correct(self) -> float | None:
+        """Of the objects detected whatever their class, the share found with their class."""
+        return self.found / self.detected if self.detected else None
+
+    def class_table(self, only_things: bool = False) -> dict[str, dict]:
+        ids = self.tax.thing_ids if only_things else self.cls
+        return {self.tax.semantic_classes[c]: {"iou": self.cls[c].iou, "boundary_f": self.bnd[c].f,
+                                               "pixels_union": self.cls[c].union} for c in ids}
+
+    def part_table(self) -> dict[str, dict]:
+        return {self.tax.part_classes[p]: {"iou": k.iou, "pixels_union": k.union} for p, k in self.parts.items()}
+
+
 @dataclass
 class QualityReport:
     classes: dict[str, dict] = field(default_factory=dict)
     parts: dict[str, dict] = field(default_factory=dict)
     instances: dict[str, int] = field(default_factory=dict)
+    """``placed`` (the manifest's objects), ``visible``, ``found`` (with their class), ``detected`` (whatever
+    their class), ``spurious``."""
     poses: int = 0
     worst_poses: list[dict] = field(default_factory=list)
     goals: dict[str, bool] = field(default_factory=dict)
@@ -129,11 +197,15 @@ class QualityReport:
     """Poses of the dataset labelled with their placed poses (``poses``) and from their outlines (``outlines``)."""
     ends: dict[str, int] = field(default_factory=dict)
     """Of the poses from their outlines: the boxes whose end each cue decided (``none``: no cue did)."""
+    objects: dict = field(default_factory=dict)
+    """Every thing pixel against every thing pixel, whatever the class: ``iou``, ``pixels_union``."""
+    class_correct: float | None = None
 
     def as_dict(self) -> dict:
         doc = {"poses": self.poses, "classes": self.classes, "parts": self.parts, "instances": self.instances,
-               "goals": self.goals, "worst_poses": self.worst_poses}
-        if self.labelled_by.get("outlines"):  # a dataset of placed poses only: the report as it always was
+               "objects": self.objects, "class_correct": self.class_correct, "goals": self.goals,
+               "worst_poses": self.worst_poses}
+        if self.labelled_by.get("outlines"):  # a dataset of placed poses only: no path counts
             doc["labelled_by"] = self.labelled_by
             doc["ends"] = self.ends
         return doc
@@ -189,11 +261,7 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
         first_label.setdefault(im["pose"], im["label"])
     if not first_label:
         raise MonitorgenError(f"{dataset}: holds no labelled images")
-    cls = {c: _Counts() for c in range(1, tax.num_semantic)}
-    bnd = {c: _Boundary() for c in range(1, tax.num_semantic)}
-    parts = {p: _Counts() for p in range(1, tax.num_parts)}
-    placed = visible = found = spurious = 0
-    per_pose = []
+    scores, placed, per_pose = _Scores(tax, tolerance), 0, []
     for pid, rel in first_label.items():
         if pid not in by_id:
             raise MonitorgenError(f"{capture / 'manifest.json'}: has no pose {pid} (dataset from another capture?)")
@@ -201,35 +269,20 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
         gt = _ground_truth(capture, by_id[pid])
         if pred.shape != gt.shape:
             raise MonitorgenError(f"{dataset / rel}: size {pred.shape} differs from the ground truth's {gt.shape}")
-        worst = 1.0
-        for c in cls:
-            pm, gm = pred.semantic == c, gt.semantic == c
-            cls[c].add(pm, gm)
-            for attr, v in zip(("pred_hit", "pred_total", "gt_hit", "gt_total"), boundary_counts(pm, gm, tolerance)):
-                setattr(bnd[c], attr, getattr(bnd[c], attr) + v)
-            u = int((pm | gm).sum())
-            if c in tax.thing_ids and u:
-                worst = min(worst, int((pm & gm).sum()) / u)
-        for p in parts:
-            parts[p].add(pred.part == p, gt.part == p)
-        n_gt, n_found, n_spur = match_instances(pred, gt, thing_ids=tax.thing_ids)
+        worst, missed = scores.add(pred, gt)
         placed += len(by_id[pid].get("objects", []))
-        visible += n_gt
-        found += n_found
-        spurious += n_spur
-        per_pose.append({"pose": pid, "min_object_iou": round(worst, 4), "missed": n_gt - n_found})
+        per_pose.append({"pose": pid, "min_object_iou": round(worst, 4), "missed": missed})
     outlines = labelled_from_outlines(dataset)
     rep = QualityReport(poses=len(first_label),
                         labelled_by={"poses": sum(p not in outlines for p in first_label),
                                      "outlines": sum(p in outlines for p in first_label)})
     if outlines:
         rep.ends = count_ends(e for p in first_label if p in outlines for e in outlines[p].get("ends", []))
-    for c, counts in cls.items():  # pixels_union: to judge how much a small class's IoU can be trusted
-        rep.classes[tax.semantic_classes[c]] = {"iou": counts.iou, "boundary_f": bnd[c].f,
-                                              "pixels_union": counts.union}
-    for p, counts in parts.items():
-        rep.parts[tax.part_classes[p]] = {"iou": counts.iou, "pixels_union": counts.union}
-    rep.instances = {"placed": placed, "visible": visible, "found": found, "spurious": spurious}
+    rep.classes, rep.parts = scores.class_table(), scores.part_table()  # pixels_union: how far to trust a small IoU
+    rep.objects = {"iou": scores.objects.iou, "pixels_union": scores.objects.union}
+    rep.class_correct = scores.class_correct
+    rep.instances = {"placed": placed, "visible": scores.visible, "found": scores.found,
+                     "detected": scores.detected, "spurious": scores.spurious}
     per_pose.sort(key=lambda r: r["min_object_iou"])
     rep.worst_poses = per_pose[:5]
     thing_ious = [rep.classes[tax.semantic_classes[c]]["iou"] for c in tax.thing_ids]
@@ -238,7 +291,7 @@ def evaluate(dataset: Path, capture: Path | None = None, tolerance: int = 2) -> 
         "object_iou>=0.98": all(v is None or v >= GOALS["object_iou"] for v in thing_ious),
         **({"seal_iou>=0.95": seal is None or seal >= GOALS["seal_iou"]} if "transfusion_bag_seal" in rep.parts
            else {}),  # a goal of the default set's seal: no such goal for an object set without it
-        "every_instance_found": found == visible,
+        "every_instance_found": scores.found == scores.visible,
     }
     return rep
 
@@ -252,11 +305,11 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
     every pose of ``capture`` (those of ``poses`` when given) labelled from its frames, camera and the classes
     present only (:func:`monitorgen.formats.manifest.pose_classes`: a pose's ``classes`` list, else its
     objects' classes; else ``classes_of[pose id]``, the classes ``monitorgen mask`` gave it), with
-    ``monitorgen mask``'s generator of that pose (``--seed``). Returns class and seal IoU (summed over poses),
-    instances found with their class (class-aware, IoU >= 0.5), objects detected whatever their class
-    (class-agnostic) and the share of those that got the right class, the boxes whose end each of the
-    outline's cues decided (``ends``; ``none``: no cue), and the goals (objects >= 0.97, seal >= 0.90, every
-    instance found, class correct on >= 99 %)."""
+    ``monitorgen mask``'s generator of that pose (``--seed``). Returns class and part IoU (summed over poses),
+    the objects of any class, instances found with their class (class-aware, IoU >= 0.5), objects detected
+    whatever their class (class-agnostic) and the share of those that got the right class, the boxes whose
+    end each of the outline's cues decided (``ends``; ``none``: no cue), and the goals (objects >= 0.97, seal
+    >= 0.90, every instance found, class correct on >= 99 %)."""
     from .formats.dataset import label_rng
     from .formats.manifest import manifest_taxonomy
     from .io import read_image
@@ -268,10 +321,7 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
     manifest = read_manifest(capture)
     tax = manifest_taxonomy(manifest, str(capture / "manifest.json"))
     config = config or MaskConfig()
-    cls = {c: _Counts() for c in tax.thing_ids}
-    parts = {p: _Counts() for p in range(1, tax.num_parts)}
-    visible = found = spurious = detected = done = 0
-    ends = []
+    scores, done, ends = _Scores(tax), 0, []
     for position, pose in enumerate(manifest["poses"]):
         if poses is not None and pose.get("id") not in poses:
             continue
@@ -282,32 +332,16 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
         gt = _ground_truth(capture, pose)
         masks, told = label_without_poses(blue, black, Camera.from_manifest(pose["camera"]), list(classes), config,
                                           label_rng(seed, pose_index(pose, position)), tax)
-        pred = masks.labels
         ends += [e.as_dict() for e in told]
-        _add_poseless(pred, gt, tax, cls, parts)
-        g, f, sp = match_instances(pred, gt, thing_ids=tax.thing_ids)
-        visible, found, spurious, done = visible + g, found + f, spurious + sp, done + 1
-        # class-agnostic: every thing labelled as one class, instances kept
-        agn = L.LabelMap(np.where(np.isin(pred.semantic, tax.thing_ids), tax.thing_ids[0], pred.semantic)
-                         .astype(np.uint8), pred.instance, pred.part)
-        gt_agn = L.LabelMap(np.where(np.isin(gt.semantic, tax.thing_ids), tax.thing_ids[0], gt.semantic)
-                            .astype(np.uint8), gt.instance, gt.part)
-        detected += match_instances(agn, gt_agn, thing_ids=[tax.thing_ids[0]])[1]
-    out = {"poses": done,
-           "classes": {tax.semantic_classes[c]: {"iou": k.iou, "pixels_union": k.union} for c, k in cls.items()},
-           "parts": {tax.part_classes[p]: {"iou": k.iou, "pixels_union": k.union} for p, k in parts.items()},
-           "instances": {"visible": visible, "found_with_class": found, "detected": detected,
-                         "spurious": spurious},
-           "class_correct": found / detected if detected else None, "ends": count_ends(ends)}
+        scores.add(masks.labels, gt)
+        done += 1
+    out = {"poses": done, "classes": scores.class_table(only_things=True), "parts": scores.part_table(),
+           "objects": {"iou": scores.objects.iou, "pixels_union": scores.objects.union},
+           "instances": {"visible": scores.visible, "found_with_class": scores.found, "detected": scores.detected,
+                         "spurious": scores.spurious},
+           "class_correct": scores.class_correct, "ends": count_ends(ends)}
     out["goals"] = _poseless_goals(out)
     return out
-
-
-def _add_poseless(pred: L.LabelMap, gt: L.LabelMap, tax, cls: dict, parts: dict) -> None:
-    for c in cls:
-        cls[c].add(pred.semantic == c, gt.semantic == c)
-    for p in parts:
-        parts[p].add(pred.part == p, gt.part == p)
 
 
 def _poseless_goals(out: dict) -> dict[str, bool]:
@@ -322,20 +356,21 @@ def _poseless_goals(out: dict) -> dict[str, bool]:
     }
 
 
+def _f(v) -> str:
+    return "  -   " if v is None else f"{v:.4f}"
+
+
 def format_table(rep: QualityReport) -> str:
     """The report as a plain-text table."""
-    def f(v):
-        return "  -   " if v is None else f"{v:.4f}"
-
     outlines = rep.labelled_by.get("outlines", 0)
     how = f"; {outlines} labelled from their outlines, {rep.poses - outlines} with placed poses" if outlines else ""
     lines = [f"label quality over {rep.poses} poses (auto-labels vs simulator ground truth{how})",
              f"{'class':<24}{'IoU':>8}{'bound.F@2':>11}{'pixels':>10}"]
     for name, c in rep.classes.items():
-        lines.append(f"{name:<24}{f(c['iou']):>8}{f(c['boundary_f']):>11}{c['pixels_union']:>10}")
+        lines.append(f"{name:<24}{_f(c['iou']):>8}{_f(c['boundary_f']):>11}{c['pixels_union']:>10}")
     lines.append(f"{'part':<24}{'IoU':>8}")
     for name, p in rep.parts.items():
-        lines.append(f"{name:<24}{f(p['iou']):>8}{'':>11}{p['pixels_union']:>10}")
+        lines.append(f"{name:<24}{_f(p['iou']):>8}{'':>11}{p['pixels_union']:>10}")
     i = rep.instances
     lines.append(f"instances: placed {i['placed']}, visible {i['visible']}, found {i['found']}, "
                  f"spurious {i['spurious']}")
@@ -351,29 +386,43 @@ def _ends_line(ends: dict[str, int]) -> str:
             + (" (their end priors may sit at the wrong end)" if ends.get("none") else ""))
 
 
-def format_side_by_side(rep: QualityReport) -> str:
-    """The dataset's labels and the same poses labelled without poses (``rep.without_poses``), side by side:
-    IoU per class and part, instances found with their class, spurious pieces, goals."""
-    def f(v):
-        return "  -   " if v is None else f"{v:.4f}"
+def _ends_cells(ends: dict[str, int] | None) -> tuple[str, str]:
+    """(decided by key / frame / opacity, undecided) for the side-by-side table; '-' without ends."""
+    if not ends:
+        return "-", "-"
+    return f"{ends.get('key', 0)} / {ends.get('frame', 0)} / {ends.get('opacity', 0)}", str(ends.get("none", 0))
 
+
+def format_side_by_side(rep: QualityReport) -> str:
+    """The dataset's labels and the same poses labelled again without poses (``rep.without_poses``), side by
+    side, row by row: objects of any class, IoU per class and part, instances visible, found with their
+    class, detected whatever their class, the class right of those detected, spurious pieces, the ends the
+    outline's cues decided, and each path's goals."""
     res = rep.without_poses
     outlines = rep.labelled_by.get("outlines", 0)
     first = "with poses" if not outlines else ("from outlines" if outlines == rep.poses else "dataset")
-    lines = [f"both paths, the same {res['poses']} poses: the dataset's labels ({rep.poses - outlines} with placed "
-             f"poses, {outlines} from outlines) vs the classes present alone",
-             f"{'class / part':<24}{first:>14}{'without poses':>15}"]
+    lines = [f"both paths on the same {res['poses']} poses, against the simulator's ground truth",
+             f"  {first}: the dataset's labels ({rep.poses - outlines} poses placed, {outlines} from outlines)",
+             "  without poses: the same poses labelled again from their frames, camera and classes present",
+             f"{'IoU':<32}{first:>14}{'without poses':>15}",
+             f"{'objects (any class)':<32}{_f(rep.objects.get('iou')):>14}{_f(res['objects']['iou']):>15}"]
     for name, c in res["classes"].items():
-        lines.append(f"{name:<24}{f(rep.classes[name]['iou']):>14}{f(c['iou']):>15}")
+        lines.append(f"{name:<32}{_f(rep.classes[name]['iou']):>14}{_f(c['iou']):>15}")
     for name, p in res["parts"].items():
         if p["pixels_union"] or rep.parts[name]["pixels_union"]:
-            lines.append(f"{name:<24}{f(rep.parts[name]['iou']):>14}{f(p['iou']):>15}")
+            lines.append(f"{name:<32}{_f(rep.parts[name]['iou']):>14}{_f(p['iou']):>15}")
     i, j = rep.instances, res["instances"]
-    lines.append(f"{'found with their class':<24}{i['found']:>9} / {i['visible']:<2}{j['found_with_class']:>10} / "
-                 f"{j['visible']:<2}")
-    lines.append(f"{'spurious':<24}{i['spurious']:>14}{j['spurious']:>15}")
-    lines.append(f"{'class correct':<24}{'':>14}{f(res['class_correct']):>15}  (of {j['detected']} detected)")
-    lines.append("without poses: " + _ends_line(res["ends"]))
+    left_ends, right_ends = _ends_cells(rep.ends if outlines else None), _ends_cells(res["ends"])
+    lines += [f"{'instances':<32}{first:>14}{'without poses':>15}",
+              f"{'visible':<32}{i['visible']:>14}{j['visible']:>15}",
+              f"{'found with their class':<32}{i['found']:>14}{j['found_with_class']:>15}",
+              f"{'detected, any class':<32}{i['detected']:>14}{j['detected']:>15}",
+              f"{'class right, of detected':<32}{_f(rep.class_correct):>14}{_f(res['class_correct']):>15}",
+              f"{'spurious pieces':<32}{i['spurious']:>14}{j['spurious']:>15}",
+              f"{'ends by key / frame / opacity':<32}{left_ends[0]:>14}{right_ends[0]:>15}",
+              f"{'ends undecided':<32}{left_ends[1]:>14}{right_ends[1]:>15}"]
+    if res["ends"].get("none"):
+        lines.append("(an undecided end: the part's end prior may sit at the wrong end of that object)")
     for name, goals in ((first, rep.goals), ("without poses", res["goals"])):
         lines.append(f"goals, {name}: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in goals.items()))
     return "\n".join(lines)

@@ -90,13 +90,27 @@ def test_quality_without_poses_scores_the_capture_labelled_from_its_classes_alon
     saved = read_json(ds / "quality.json")
     assert saved["classes"] == rep.classes and "labelled_by" not in saved
     lines = result.output.splitlines()
-    head = next(i for i, line in enumerate(lines) if line.startswith("class / part"))
-    assert lines[head].split()[-4:] == ["with", "poses", "without", "poses"]
-    row = next(line for line in lines[head:] if line.startswith("bottle"))
-    assert row.split()[1:] == [f"{rep.classes['bottle']['iou']:.4f}", f"{alone['classes']['bottle']['iou']:.4f}"]
-    found = next(line for line in lines[head:] if line.startswith("found with their class"))
-    assert found.split()[4:] == [str(rep.instances["found"]), "/", str(rep.instances["visible"]),
-                                 str(inst["found_with_class"]), "/", str(inst["visible"])]
+    head = next(i for i, line in enumerate(lines) if line.startswith("IoU "))
+    assert lines[head].split() == ["IoU", "with", "poses", "without", "poses"]
+
+    def row(label):
+        line = next(line for line in lines[head:] if line.startswith(label + " "))
+        return line[len(label):].split()
+
+    assert row("bottle") == [f"{rep.classes['bottle']['iou']:.4f}", f"{alone['classes']['bottle']['iou']:.4f}"]
+    assert row("objects (any class)") == [f"{rep.objects['iou']:.4f}", f"{alone['objects']['iou']:.4f}"]
+    assert rep.objects["iou"] > 0.9 and alone["objects"]["iou"] > 0.9  # every thing pixel, whatever its class
+    # the same instance rows for both paths, from the same counting
+    i = rep.instances
+    assert row("visible") == [str(i["visible"]), str(inst["visible"])] and i["visible"] == inst["visible"]
+    assert row("found with their class") == [str(i["found"]), str(inst["found_with_class"])]
+    assert row("detected, any class") == [str(i["detected"]), str(inst["detected"])]
+    assert row("class right, of detected") == [f"{rep.class_correct:.4f}", f"{alone['class_correct']:.4f}"]
+    assert row("spurious pieces") == [str(i["spurious"]), str(inst["spurious"])]
+    ends = alone["ends"]
+    assert row("ends by key / frame / opacity") == ["-", f"{ends['key']}", "/", f"{ends['frame']}", "/",
+                                                    f"{ends['opacity']}"]
+    assert row("ends undecided") == ["-", str(ends["none"])]
 
 
 def test_quality_of_a_dataset_labelled_from_outlines_counts_its_path(tiny_capture, copy_capture, tmp_path):
