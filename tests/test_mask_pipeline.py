@@ -10,14 +10,20 @@ seal goal with realism is tested on a 256 px capture (scaled goal 0.906), and at
 
 from __future__ import annotations
 
+import platform
+
+import cv2
 import numpy as np
 import pytest
 
 from monitorgen import labels as L
 from monitorgen.geometry import Camera
 from monitorgen.io import read_image, read_json
+from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
-from monitorgen.mask.pipeline import mask_pose
+from monitorgen.mask.opacity import opacity
+from monitorgen.mask.pipeline import (_by_opacity, _recover_films, _seed_from_half, _shadows, assign_instances, mask_pose,
+                                     retain_freed_memory)
 from monitorgen.mask.placed import FilmFootprint, PlacedObject, footprint
 
 
@@ -129,8 +135,6 @@ def test_matte_is_an_opacity_in_0_1_and_zero_away_from_objects(tiny_capture):
     _, blue, black, gt, placed, camera = next(_poses(tiny_capture))
     res = mask_pose(blue, black, placed, camera, MaskConfig(), np.random.default_rng(0))
     assert res.alpha.dtype == np.float32 and res.alpha.min() >= 0 and res.alpha.max() <= 1
-    import cv2
-
     objects = cv2.dilate((res.labels.semantic >= 2).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     assert (res.alpha[~objects] == 0).all()
     assert res.alpha[gt.semantic >= 2].mean() > 0.2
@@ -143,11 +147,6 @@ def test_mismatched_frames_are_refused(tiny_capture):
 
 
 def test_level_seed_at_half_resolution_is_the_full_resolution_erosion():
-    import cv2
-
-    from monitorgen.mask import steps
-    from monitorgen.mask.pipeline import _seed_from_half
-
     rng = np.random.default_rng(3)
     half = cv2.GaussianBlur(rng.random((30, 40)).astype(np.float32), (0, 0), 1.5) > 0.5
     half[0, :] = True  # screen at the frame's edge: outside counts as screen for the erosion
@@ -161,10 +160,6 @@ def test_level_seed_at_half_resolution_is_the_full_resolution_erosion():
 
 
 def test_retain_freed_memory_is_idempotent_and_on_glibc_only():
-    import platform
-
-    from monitorgen.mask.pipeline import retain_freed_memory
-
     glibc = platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
     assert retain_freed_memory() is glibc
     assert retain_freed_memory() is glibc
@@ -173,38 +168,31 @@ def test_retain_freed_memory_is_idempotent_and_on_glibc_only():
 def _glare_pair(film: bool):
     """A 128 px pair: the screen level sinks under a glare spot; with ``film``, a nearly clear film (opacity
     0.02 -> 0.12 across it, soft edges) fills the box [40:88, 34:94] under the spot."""
-    import cv2
-
     h = w = 128
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
     spot = np.exp(-((yy - 64) ** 2 + (xx - 64) ** 2) / (2 * 30.0 ** 2))
     light = 20 + 40 * spot
     box = np.zeros((h, w), bool)
     box[40:88, 34:94] = True
-    opacity = np.zeros((h, w), np.float32)
+    film_alpha = np.zeros((h, w), np.float32)
     if film:
-        opacity[box] = np.broadcast_to(np.linspace(0.02, 0.12, 60, dtype=np.float32), (48, 60)).ravel()
-        opacity = cv2.GaussianBlur(opacity, (0, 0), 1.5)
+        film_alpha[box] = np.broadcast_to(np.linspace(0.02, 0.12, 60, dtype=np.float32), (48, 60)).ravel()
+        film_alpha = cv2.GaussianBlur(film_alpha, (0, 0), 1.5)
     black = np.repeat(np.clip(np.rint(light), 0, 255).astype(np.uint8)[..., None], 3, axis=2)
     blue = black.copy()
-    blue[..., 2] = np.clip(np.rint(light + 200 * (1 - 0.15 * spot) * (1 - opacity)), 0, 255).astype(np.uint8)
+    blue[..., 2] = np.clip(np.rint(light + 200 * (1 - 0.15 * spot) * (1 - film_alpha)), 0, 255).astype(np.uint8)
     screen = (yy - 64) ** 2 + (xx - 64) ** 2 > 50 ** 2  # the glare washed the rest out of the HSV range
     return blue, black, box, screen
 
 
 @pytest.mark.parametrize("film", [True, False])
 def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(film):
-    import cv2
-
-    from monitorgen.mask import steps
-    from monitorgen.mask.pipeline import _recover_films
-
     blue, black, box, screen = _glare_pair(film)
     cfg = MaskConfig().scaled(128, 128)
     level, background = steps.screen_level(blue, black, screen, cfg.opacity_screen_sigma,
                                            iterations=cfg.opacity_iterations, reject=cfg.opacity_reject,
                                            return_background=True)
-    alpha = steps.opacity(blue, black, level)
+    alpha = opacity(blue, black, level)
     inner = cv2.erode(box.view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
     assert background[inner].mean() > 0.5  # the growth took the box (film or not) for screen
     core = cv2.erode(box.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
@@ -226,8 +214,6 @@ def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(fil
 def test_shadows_drops_a_faint_region_darker_than_the_screen_light_and_keeps_a_film(dims_black):
     # A faint region (opacity 0.12) next to an opaque object: a cast shadow on the screen dims the black
     # frame's light below the screen's (own light < 0), a film adds its own light (own light > 0).
-    from monitorgen.mask.pipeline import _shadows
-
     rng = np.random.default_rng(0)
     cfg = MaskConfig().scaled(128, 128)
     alpha = np.zeros((128, 128), np.float32)
@@ -248,10 +234,6 @@ def test_shadows_drops_a_faint_region_darker_than_the_screen_light_and_keeps_a_f
 def test_two_objects_whose_outlines_touch_are_split_along_their_placed_boxes():
     """Seed 21's pose 0: a pouch's blurred outline touched a transfusion bag's, the two made one region and
     the pouch took the bag's class. The region is split between the placed boxes it lies in."""
-    import cv2
-
-    from monitorgen.mask.pipeline import assign_instances
-
     size = 200
     K = np.array([[300.0, 0, 99.5], [0, 300.0, 99.5], [0, 0, 1]])
     down = np.diag([1.0, -1.0, -1.0])  # camera above the origin, looking down (OpenCV axes)
@@ -280,8 +262,6 @@ def test_two_objects_whose_outlines_touch_are_split_along_their_placed_boxes():
 
 
 def test_split_by_opacity_gives_a_pouch_strip_under_a_slanted_bottles_box_back_to_the_pouch():
-    from monitorgen.mask.pipeline import _by_opacity
-
     h, w = 40, 60
     bottle_box = np.zeros((h, w), bool)
     bottle_box[:, :36] = True  # the bottle's tall box reaches over the pouch's side (columns 24-35)

@@ -9,6 +9,7 @@ import pytest
 from mask_synthetic import Scene, Shape, render
 from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
+from monitorgen.mask.opacity import _masked_median_levels, area_mean, channel_max, masked_median_u8, opacity, own_colour
 from monitorgen.mask.spec import PartSpec
 
 
@@ -155,7 +156,7 @@ def test_opacity_recovers_the_true_alpha_and_cancels_glare():
     scene = Scene(height=64, width=64, screen_blue=180.0, glare=60.0, black_level=12.0,
                   shapes=[Shape("ellipse", (30, 30), (20, 14), 0, 0.3, (240, 230, 200))])
     blue, black, alpha, truth = render(scene, _rng(10))
-    got = steps.opacity(blue, black, 180.0)
+    got = opacity(blue, black, 180.0)
     inside = truth[0] & (cv2.erode(truth[0].astype(np.uint8), np.ones((3, 3))) > 0)
     assert np.abs(got[inside] - 0.3).max() < 0.01
     # The glare spot (light in the black frame where no object is) has no opacity.
@@ -168,9 +169,9 @@ def test_screen_level_follows_a_gradient_so_opacity_stays_flat():
                   shapes=[Shape("ellipse", (32, 32), (12, 9), 0, 0.25, (230, 230, 230))])
     blue, black, _, truth = render(scene, _rng(11))
     background = ~cv2.dilate(truth[0].astype(np.uint8), np.ones((5, 5))).astype(bool)
-    fixed = steps.opacity(blue, black, 255.0)
+    fixed = opacity(blue, black, 255.0)
     level = steps.screen_level(blue, black, background, sigma=8.0, downsample=2)
-    est = steps.opacity(blue, black, level)
+    est = opacity(blue, black, level)
     # With the ideal-monitor formula the dim right side looks opaque; the estimated level removes that.
     assert fixed[background][:].max() > 0.35
     assert est[background].max() < 0.06
@@ -204,12 +205,12 @@ def test_screen_level_growth_kept_out_of_a_footprint_spares_a_clear_film_under_g
     around = ~cv2.dilate(rect.view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
     kw = dict(sigma=8.0, iterations=12, reject=0.05, return_background=True)
     level, grown = steps.screen_level(blue, black, seed, **kw)
-    free = steps.opacity(blue, black, level)
+    free = opacity(blue, black, level)
     # Ring by ring the growth takes the film for screen: the level sinks to the film's own.
     assert grown[inner].mean() > 0.5
     assert np.median(free[inner]) < 0.035  # the film's median opacity is 0.07
     level, grown = steps.screen_level(blue, black, seed, keep_out=rect, **kw)
-    kept = steps.opacity(blue, black, level)
+    kept = opacity(blue, black, level)
     assert not grown[rect].any()
     assert np.median(kept[inner]) > 0.06
     # Outside the footprint the growth still follows the glare: the screen there stays clear.
@@ -220,7 +221,7 @@ def test_screen_level_growth_kept_out_of_a_footprint_spares_a_clear_film_under_g
 def test_own_colour_unpremultiplies():
     black = np.array([[[70, 50, 30], [10, 10, 10]]], np.uint8)
     alpha = np.array([[0.5, 0.0]], np.float32)
-    got = steps.own_colour(black, alpha, black_level=10.0)
+    got = own_colour(black, alpha, black_level=10.0)
     # 70 = 0.5 F + 0.5 * 10  =>  F = 130 (the screen's light behind the object is dimmed by 1 - a).
     assert got[0, 0].tolist() == [130, 90, 50]
 
@@ -352,9 +353,9 @@ def test_area_mean_is_the_block_mean():
     img = _rng(14).integers(-255, 256, (48, 64)).astype(np.float32)
     for k in (2, 4):
         want = img.reshape(48 // k, k, 64 // k, k).mean(axis=(1, 3))
-        assert np.array_equal(steps.area_mean(img, k), want)  # integer-valued input: bit-identical
+        assert np.array_equal(area_mean(img, k), want)  # integer-valued input: bit-identical
     odd = _rng(15).random((30, 45)).astype(np.float32)
-    assert np.allclose(steps.area_mean(odd, 3), odd.reshape(10, 3, 15, 3).mean(axis=(1, 3)), atol=1e-6)
+    assert np.allclose(area_mean(odd, 3), odd.reshape(10, 3, 15, 3).mean(axis=(1, 3)), atol=1e-6)
 
 
 def test_histogram_medians_are_the_medians_and_channel_max_the_maximum():
@@ -363,10 +364,10 @@ def test_histogram_medians_are_the_medians_and_channel_max_the_maximum():
         mask = rng.random((23, 29)) < rng.uniform(0.05, 0.95)
         u8 = rng.integers(0, 256, (23, 29), dtype=np.uint8)
         levels = rng.integers(-255, 256, (23, 29)).astype(np.float32)
-        assert steps.masked_median_u8(u8, mask) == float(np.median(u8[mask]))
-        assert steps._masked_median_levels(levels, mask) == float(np.median(levels[mask]))
+        assert masked_median_u8(u8, mask) == float(np.median(u8[mask]))
+        assert _masked_median_levels(levels, mask) == float(np.median(levels[mask]))
     img = rng.integers(0, 256, (17, 19, 3), dtype=np.uint8)
-    assert np.array_equal(steps.channel_max(img), img.max(axis=2))
+    assert np.array_equal(channel_max(img), img.max(axis=2))
 
 
 def test_large_contours_prefilter_keeps_exactly_the_measured_ones():

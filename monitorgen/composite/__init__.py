@@ -4,7 +4,7 @@ capture frames and over each other. ``monitorgen composite DATASET --out DATASET
 Each auto-labelled pose gives, per pixel, the opacity ``a`` (the dataset's matte, from the blue/black pair)
 and the black frame ``I_K = a F + (1 - a) K``, with ``K`` the black screen's own light (its true level, not
 0: backlight bleed and glare, filled in under the object from the screen around it by
-:func:`monitorgen.mask.steps.background_light`). So the object's premultiplied colour is
+:func:`monitorgen.mask.opacity.background_light`). So the object's premultiplied colour is
 
     P = a F = I_K - (1 - a) K
 

@@ -31,7 +31,7 @@ import numpy as np
 from monitorgen.errors import MonitorgenError
 from monitorgen.io import read_image
 from monitorgen.labels import LabelMap
-from monitorgen.mask.steps import background_light
+from monitorgen.mask.opacity import background_light
 from monitorgen.realism import linear_to_srgb, srgb_to_linear
 
 

@@ -42,6 +42,7 @@ from ..geometry import Camera
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps
 from .config import MaskConfig
+from .opacity import background_light, channel_max, opacity, own_colour, pair_difference
 from .placed import FilmFootprint, PlacedObject, footprint, pixels_per_mm, placed_footprints
 
 
@@ -138,13 +139,13 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
                                                iterations=config.opacity_iterations,
                                                reject=config.opacity_reject, return_background=True,
                                                difference=d_c, clipped=clipped)
-        alpha = steps.opacity(blue, black, level)
+        alpha = opacity(blue, black, level)
         if films:
             film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
                                   d_c, clipped)
     else:
         background, level = screen, 255.0
-        alpha = steps.opacity(blue, black, level)
+        alpha = opacity(blue, black, level)
     return blue_c, black_c, screen, alpha, background, film
 
 
@@ -180,7 +181,7 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         outside = cv2.distanceTransform(1 - hull_w, cv2.DIST_L2, 3)
         band_in = (inside >= 3) & (inside <= 8) & (alpha[ys, xs] < config.alpha_threshold)
         band_out = ((outside >= 2) & (outside <= 6) & background[ys, xs]).astype(np.float32)
-        d = steps.pair_difference(blue_c[ys, xs], black_c[ys, xs]) if d_c is None else d_c[ys, xs]
+        d = pair_difference(blue_c[ys, xs], black_c[ys, xs]) if d_c is None else d_c[ys, xs]
         num = cv2.GaussianBlur(d * band_out, (0, 0), 4.0)
         den = cv2.GaussianBlur(band_out, (0, 0), 4.0)
         ok = band_in & (den > 0.02)
@@ -208,7 +209,7 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
                                              clipped=clipped)
     for film in films_found:
         ys, xs, m = film.ys, film.xs, film.near
-        alpha2 = steps.opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
+        alpha2 = opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
         alpha[ys, xs][m] = alpha2[m]
         background[ys, xs][m] = background2[ys, xs][m]
     return keep_out
@@ -408,8 +409,8 @@ def confirm_by_own_light(candidate, black_c, screen, background, op: OpacityFiel
     HSV value, the channel maximum) where the blue frame shows no screen confirms faint regions at half
     the threshold; faint regions darker than the screen's light are cast shadows and leave; the cores of
     films recovered under glare join. Returns the candidates and the black frame's light field."""
-    black_value = steps.channel_max(black_c)
-    light_level = steps.background_light(black_c, background, cfg.opacity_screen_sigma, light=black_value)
+    black_value = channel_max(black_c)
+    light_level = background_light(black_c, background, cfg.opacity_screen_sigma, light=black_value)
     own_light = cv2.subtract(black_value, light_level, dtype=cv2.CV_32F)
     # Step 5 (apply_mask, in one OpenCV copy): the own light where the blue frame shows no screen.
     not_screen = ~screen
@@ -739,7 +740,7 @@ def _planes(blue, black, alpha, light_level, crop, parts) -> dict[str, np.ndarra
     need = set().union(*(p.spaces() for p in parts))
     out = {}
     if "own" in need:
-        out["own"] = cv2.cvtColor(steps.own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
+        out["own"] = cv2.cvtColor(own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
                                   cv2.COLOR_RGB2HSV)
     for name, frame in (("black", black), ("blue", blue)):
         if name in need:
