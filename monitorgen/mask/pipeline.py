@@ -44,6 +44,7 @@ from . import steps
 from .config import MaskConfig
 from .opacity import background_light, channel_max, opacity, own_colour, pair_difference
 from .placed import FilmFootprint, PlacedObject, footprint, pixels_per_mm, placed_footprints
+from .windows import bounding_window, disc, even_window
 
 
 @dataclass
@@ -64,10 +65,6 @@ class PoseMasks:
     alpha: np.ndarray
     instances: list[Instance] = field(default_factory=list)
     dropped_regions: int = 0
-
-
-def _disc(radius: int) -> np.ndarray:
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
 
 
 def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator,
@@ -125,7 +122,7 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         if f == 2 and screen_q.shape == (h // 2, w // 2) and h % 2 == 0 and w % 2 == 0:
             seed = _seed_from_half(screen_q, config.min_seed_area)
         else:
-            seed = cv2.erode(screen.view(np.uint8), _disc(1)).view(bool)
+            seed = cv2.erode(screen.view(np.uint8), disc(1)).view(bool)
             seed = steps.drop_small(seed, config.min_seed_area)
         clipped = None  # glare past the blue frame's clip, in the seed: its difference is no level
         if config.clip_glare:
@@ -267,13 +264,6 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
     order = np.argsort(values)
     cum = np.cumsum(weights[order])
     return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
-
-
-def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    x, y, bw, bh = cv2.boundingRect(mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8))
-    h, w = mask.shape
-    return (slice(max(0, y - margin), min(h, y + bh + margin)),
-            slice(max(0, x - margin), min(w, x + bw + margin)))
 
 
 def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.ndarray:
@@ -479,7 +469,7 @@ def assign_instances(objects: np.ndarray, feet: np.ndarray, placed: list[PlacedO
     counted and looked up there only (a window's raster order is the frame's, so the same labels; outside
     it every table gives its entry 0)."""
     h, w = objects.shape
-    win = _bbox(objects, 0)
+    win = bounding_window(objects, 0)
     if win[0].stop <= win[0].start or win[1].stop <= win[1].start:
         win = (slice(0, h), slice(0, w))
     comp, n = steps.object_masks(objects[win], cfg.min_object_area)
@@ -607,7 +597,7 @@ def object_parts(regions: Regions, placed: list[PlacedObject], camera: Camera, b
         if owner_map is None:
             owner_map = np.zeros(regions.shape, np.int32)  # owner[0] + 1 = 0 outside the window
             owner_map[regions.window] = regions.per_region(regions.owner + 1, np.int32)
-        ys, xs = _bbox(owner_map == k + 1, 4)
+        ys, xs = bounding_window(owner_map == k + 1, 4)
         m = owner_map[ys, xs] == k + 1
         ppmm = pixels_per_mm(obj, camera)
         sub = part_labels(_planes(blue, black, alpha, light_level, (ys, xs), parts), alpha_s[ys, xs], m,
@@ -626,7 +616,7 @@ def opacity_matte(alpha: np.ndarray, regions: Regions) -> np.ndarray:
     objects1 = np.zeros((ys1.stop - ys1.start, xs1.stop - xs1.start), np.uint8)
     objects1[win[0].start - ys1.start : win[0].stop - ys1.start, win[1].start - xs1.start : win[1].stop - xs1.start] = \
         regions.per_region(regions.owner >= 0)
-    near = cv2.dilate(objects1, _disc(1))
+    near = cv2.dilate(objects1, disc(1))
     matte = np.zeros_like(alpha)
     matte[ys1, xs1] = cv2.copyTo(alpha[ys1, xs1], near, np.zeros(near.shape, alpha.dtype))
     return matte
@@ -659,8 +649,8 @@ def _shadows(candidate: np.ndarray, alpha: np.ndarray, own_light: np.ndarray, cf
         dark &= own_light <= -cfg.shadow_min_ratio * alpha * light_level
     if 2 * cv2.countNonZero(dark.view(np.uint8)) < cfg.min_object_area:
         return out
-    ys, xs = _bbox(faint, 0)
-    ys, xs = _even(ys, faint.shape[0]), _even(xs, faint.shape[1])
+    ys, xs = bounding_window(faint, 0)
+    ys, xs = even_window(ys, faint.shape[0]), even_window(xs, faint.shape[1])
     # Regions labelled at half resolution (a 2 x 2 block belongs when any of its pixels is faint; the
     # labelling of a mostly empty frame-sized window is the cost), their faint and dark pixels counted
     # at full resolution: 2 x 2 means of 0/64 planes are the counts times 16, exactly.
@@ -856,10 +846,10 @@ def _refine_edges(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig) -> np.
     if band <= 0 or not filled.any():
         return filled
     # Work on the objects' bounding box (plus the reach of the kernels and blurs below).
-    ys, xs = _bbox(filled, cfg.edge_ring_start + 4 * band + 2)
+    ys, xs = bounding_window(filled, cfg.edge_ring_start + 4 * band + 2)
     # Even sides (one more row or column of margin where needed) keep the half-resolution plateau on
     # OpenCV's fast 2 x 2 path without padding copies.
-    ys, xs = _even(ys, filled.shape[0]), _even(xs, filled.shape[1])
+    ys, xs = even_window(ys, filled.shape[0]), even_window(xs, filled.shape[1])
     out = np.zeros_like(filled)
     out[ys, xs] = _refine_edges_window(filled[ys, xs], alpha[ys, xs], cfg)
     return out
@@ -869,12 +859,12 @@ def _refine_edges_window(filled: np.ndarray, alpha: np.ndarray, cfg: MaskConfig)
     band = cfg.edge_band
     f8 = filled.view(np.uint8)
     start = cfg.edge_ring_start
-    inner = cv2.erode(f8, _disc(start))
-    ring_in = cv2.subtract(inner, cv2.erode(f8, _disc(start + band)))  # 0 / 1
+    inner = cv2.erode(f8, disc(start))
+    ring_in = cv2.subtract(inner, cv2.erode(f8, disc(start + band)))  # 0 / 1
     # alpha * ring as a masked copy (the same values), the ring's weights kept 8-bit (see _ring_mean).
     plateau = _ring_mean(cv2.copyTo(alpha, ring_in, np.zeros_like(alpha)), ring_in, band)
-    outer = cv2.dilate(f8, _disc(band)).view(bool)
-    core = inner if start == 2 else cv2.erode(f8, _disc(2))
+    outer = cv2.dilate(f8, disc(band)).view(bool)
+    core = inner if start == 2 else cv2.erode(f8, disc(2))
     edge = outer & ~core.view(bool)
     keep = (alpha >= cfg.edge_fraction * plateau) & (plateau > 0)
     out = (filled & ~edge) | (edge & keep)
@@ -914,11 +904,3 @@ def _ring_mean(num: np.ndarray, den: np.ndarray, sigma: float, min_weight: float
     ratio[d <= min_weight] = 0.0
     return cv2.resize(ratio, (w + pw, h + ph), interpolation=cv2.INTER_LINEAR)[:h, :w]
 
-
-def _even(sl: slice, size: int) -> slice:
-    """``sl`` grown by one at its end (or, at the frame's end, its start) when its length is odd."""
-    if (sl.stop - sl.start) % 2 == 0:
-        return sl
-    if sl.stop < size:
-        return slice(sl.start, sl.stop + 1)
-    return slice(sl.start - 1, sl.stop) if sl.start > 0 else sl
