@@ -4,7 +4,7 @@ A real MuJoCo render: seed 45's pose 2 (160 px, camera realism on) holds a stron
 corner beside a clear pouch (medical_bag). The blue frame's blue channel is at its clip there, so the pair
 difference reads the glare as an opacity of 0.3-0.6, and with no screen pixel near to fit the level from,
 the patch joined the pouch (at 640 px: 7,235 false pixels, pouch IoU 0.873 on that pose). The pipeline
-must find the clipped glare (``steps.clipped_screen``) and keep it out of the pouch.
+must find the clipped glare (``screen.clipped_screen``) and keep it out of the pouch.
 
 A screen clipped all over: the example object set's (examples/objects/clinic.toml) seed 106, pose 4
 (160 px; its drip chamber at rest by a physics drop): the blue frame's blue channel is at its clip on the
@@ -33,6 +33,7 @@ from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.pipeline import mask_pose
 from monitorgen.mask.placed import PlacedObject
+from monitorgen.mask.screen import clipped_screen
 from monitorgen.taxonomy import Taxonomy
 
 from conftest import make_tiny_capture
@@ -87,13 +88,13 @@ def test_clipped_screen_finds_the_glare_and_no_object_pixel(glare_pose):
     bb, kb = blue[..., 2].copy(), black[..., 2].copy()
     d = bb.astype(np.float32) - kb
     seed = steps.drop_small((gt.semantic == L.TABLE) & (d > 0.9 * np.median(d)), 40)
-    clipped = steps.clipped_screen(bb, kb, seed, min_region=4 * MaskConfig().scaled(160, 160).min_seed_area)
+    clipped = clipped_screen(bb, kb, seed, min_region=4 * MaskConfig().scaled(160, 160).min_seed_area)
     assert clipped.sum() > 200
     # screen light only: at most a blurred rim of the pouch's outline
     assert (clipped & (gt.semantic >= L.TRANSFUSION_BAG)).sum() <= 0.02 * clipped.sum()
     # a frame without glare at the clip has none: the same pair with the black frame's glare removed
     flat = np.minimum(kb, np.uint8(np.median(kb[seed])))
-    assert not steps.clipped_screen(bb, flat, seed, min_region=100).any()
+    assert not clipped_screen(bb, flat, seed, min_region=100).any()
 
 
 def _one_pose(out, objects: str | None, seed: int, index: int, poses: int, size: int):
@@ -147,7 +148,7 @@ def test_clipped_screen_finds_glare_on_a_screen_clipped_all_over_and_no_object_p
     d = bb.astype(np.float32) - kb
     screen = gt.semantic == background_class(tax)
     seed = steps.drop_small(screen & (d > 0.9 * np.median(d[screen])), 40)
-    clipped = steps.clipped_screen(bb, kb, seed, min_region=4 * MaskConfig().scaled(160, 160).min_seed_area)
+    clipped = clipped_screen(bb, kb, seed, min_region=4 * MaskConfig().scaled(160, 160).min_seed_area)
     assert clipped.sum() > 1000
     assert (clipped & ~screen).sum() <= 0.02 * clipped.sum()
 
@@ -165,7 +166,7 @@ def test_a_film_beside_glare_on_a_screen_clipped_all_over_is_no_clipped_screen(f
     assert np.median(bb[screen]) >= 250 and bag.sum() > 10000
     d = bb.astype(np.float32) - kb
     seed = steps.drop_small(screen & (d > 0.9 * np.median(d[screen])), 100)
-    clipped = steps.clipped_screen(bb, kb, seed, min_region=4 * MaskConfig().scaled(320, 320).min_seed_area)
+    clipped = clipped_screen(bb, kb, seed, min_region=4 * MaskConfig().scaled(320, 320).min_seed_area)
     assert clipped.sum() > 2000  # the glare (measured: 6,275 pixels)
     # the lug strip beside it lies a level below the clip (with a tolerance of one level: 775 bag pixels)
     assert (clipped & bag).sum() <= 20

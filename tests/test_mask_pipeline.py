@@ -22,9 +22,9 @@ from monitorgen.io import read_image, read_json
 from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.opacity import opacity
-from monitorgen.mask.pipeline import (_by_opacity, _recover_films, _seed_from_half, _shadows, assign_instances, mask_pose,
-                                     retain_freed_memory)
+from monitorgen.mask.pipeline import _by_opacity, _recover_films, _shadows, assign_instances, mask_pose, retain_freed_memory
 from monitorgen.mask.placed import FilmFootprint, PlacedObject, footprint
+from monitorgen.mask.screen import screen_level, seed_from_half
 
 
 def scaled_goal(goal: float, side: int) -> float:
@@ -153,10 +153,10 @@ def test_level_seed_at_half_resolution_is_the_full_resolution_erosion():
     full = cv2.resize(half.view(np.uint8), (80, 60), interpolation=cv2.INTER_NEAREST)
     cross = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
     eroded = cv2.erode(full, cross).astype(bool)
-    assert np.array_equal(_seed_from_half(half, 1), eroded)
+    assert np.array_equal(seed_from_half(half, 1), eroded)
     # Regions sized in full-resolution pixels: the same regions survive as at full resolution.
     for min_area in (20, 60, 200):
-        assert np.array_equal(_seed_from_half(half, min_area), steps.drop_small(eroded, min_area))
+        assert np.array_equal(seed_from_half(half, min_area), steps.drop_small(eroded, min_area))
 
 
 def test_retain_freed_memory_is_idempotent_and_on_glibc_only():
@@ -189,9 +189,9 @@ def _glare_pair(film: bool):
 def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(film):
     blue, black, box, screen = _glare_pair(film)
     cfg = MaskConfig().scaled(128, 128)
-    level, background = steps.screen_level(blue, black, screen, cfg.opacity_screen_sigma,
-                                           iterations=cfg.opacity_iterations, reject=cfg.opacity_reject,
-                                           return_background=True)
+    level, background = screen_level(blue, black, screen, cfg.opacity_screen_sigma,
+                                     iterations=cfg.opacity_iterations, reject=cfg.opacity_reject,
+                                     return_background=True)
     alpha = opacity(blue, black, level)
     inner = cv2.erode(box.view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
     assert background[inner].mean() > 0.5  # the growth took the box (film or not) for screen

@@ -10,6 +10,7 @@ from mask_synthetic import Scene, Shape, render
 from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.opacity import _masked_median_levels, area_mean, channel_max, masked_median_u8, opacity, own_colour
+from monitorgen.mask.screen import screen_level
 from monitorgen.mask.spec import PartSpec
 
 
@@ -170,7 +171,7 @@ def test_screen_level_follows_a_gradient_so_opacity_stays_flat():
     blue, black, _, truth = render(scene, _rng(11))
     background = ~cv2.dilate(truth[0].astype(np.uint8), np.ones((5, 5))).astype(bool)
     fixed = opacity(blue, black, 255.0)
-    level = steps.screen_level(blue, black, background, sigma=8.0, downsample=2)
+    level = screen_level(blue, black, background, sigma=8.0, downsample=2)
     est = opacity(blue, black, level)
     # With the ideal-monitor formula the dim right side looks opaque; the estimated level removes that.
     assert fixed[background][:].max() > 0.35
@@ -204,12 +205,12 @@ def test_screen_level_growth_kept_out_of_a_footprint_spares_a_clear_film_under_g
     inner[44:84, 38:90] = True
     around = ~cv2.dilate(rect.view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
     kw = dict(sigma=8.0, iterations=12, reject=0.05, return_background=True)
-    level, grown = steps.screen_level(blue, black, seed, **kw)
+    level, grown = screen_level(blue, black, seed, **kw)
     free = opacity(blue, black, level)
     # Ring by ring the growth takes the film for screen: the level sinks to the film's own.
     assert grown[inner].mean() > 0.5
     assert np.median(free[inner]) < 0.035  # the film's median opacity is 0.07
-    level, grown = steps.screen_level(blue, black, seed, keep_out=rect, **kw)
+    level, grown = screen_level(blue, black, seed, keep_out=rect, **kw)
     kept = opacity(blue, black, level)
     assert not grown[rect].any()
     assert np.median(kept[inner]) > 0.06

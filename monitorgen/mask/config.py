@@ -100,7 +100,7 @@ class MaskConfig:
     film_min_band: int = 8
     # Glare past the blue frame's clip (its blue channel at full scale, the black frame below it) is screen
     # light: it seeds the level fit, so the level there is the clipped pair difference and the glare reads
-    # clear (steps.clipped_screen). False: the level is fitted from the HSV screen only.
+    # clear (screen.clipped_screen). False: the level is fitted from the HSV screen only.
     clip_glare: bool = True
     # Screen regions smaller than this (px at 480 x 480) do not seed the level fit.
     min_seed_area: int = 400

@@ -44,6 +44,7 @@ from . import steps
 from .config import MaskConfig
 from .opacity import background_light, channel_max, opacity, own_colour, pair_difference
 from .placed import FilmFootprint, PlacedObject, footprint, pixels_per_mm, placed_footprints
+from .screen import level_seed, screen_level, screen_mask
 from .windows import bounding_window, disc, even_window
 
 
@@ -73,76 +74,30 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     film: the cores of the films recovered under glare, or None).
 
     ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
-    ``background`` is it grown into the glare by the level fit (see :func:`steps.screen_level`).
+    ``background`` is it grown into the glare by the level fit (see :func:`.screen.screen_level`).
     ``films``: the footprints of the placed objects of a film class; where the growth
     took a clear film for screen, the film is recovered (see :func:`_recover_films`).
     """
+    # Step 1: closing of each channel of both frames.
     blue_c = steps.close_channels(blue, config.close_kernel)
     black_c = steps.close_channels(black, config.close_kernel)
-    # Steps 2-3 run at 1/screen_scale resolution: the screen mask only seeds the level fit (itself at 1/4)
-    # and marks the non-screen pixels for step 5, so a quarter of the pixels give the same answer faster.
-    h, w = blue.shape[:2]
-    f = max(1, config.screen_scale)
-    blue_q = cv2.resize(blue_c, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else blue_c
     # Of the black frame only the blue channel is needed here (the pair difference).
     black_b = cv2.extractChannel(black_c, 2)
-    d_c = None  # the closed frames' pair difference, full resolution (made once, if needed)
-    black_q = cv2.resize(black_b, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 else black_b
-    q = steps.quantise_colours(blue_q, config.clusters, rng, config.quantiser, config.kmeans_iterations,
-                               config.kmeans_epsilon, config.histogram_bits)
-    # HSV of the K cluster colours only (the point of quantising): the screen's own median saturation and
-    # value are the pixel-weighted medians over the blue-hue clusters.
-    hsv_c = cv2.cvtColor(np.clip(np.rint(q.centres), 0, 255).astype(np.uint8)[None], cv2.COLOR_RGB2HSV)[0]
-    if len(q.centres) <= 256:  # pixels per cluster, as the histogram of 8-bit labels
-        hist = cv2.calcHist([q.labels.astype(np.uint8)], [0], None, [256], [0, 256]).ravel()
-        weight = np.rint(hist[: len(q.centres)]).astype(np.int64)
-    else:
-        weight = np.bincount(q.labels.ravel(), minlength=len(q.centres))
-    lo, hi = config.screen_hue
-    blue_hue = (hsv_c[:, 0] >= lo) & (hsv_c[:, 0] <= hi) & (weight > 0)
-    d = cv2.subtract(cv2.extractChannel(blue_q, 2), black_q, dtype=cv2.CV_32F)
-    if blue_hue.any():
-        sat = _weighted_median(hsv_c[blue_hue, 1], weight[blue_hue])
-        val = _weighted_median(hsv_c[blue_hue, 2], weight[blue_hue])
-        screen = steps.hsv_segment(q, config.screen_hue, (int(config.screen_saturation_fraction * sat), 255),
-                                   (int(config.screen_min_value_fraction * val), 255))
-        # The pair must agree: a screen pixel's blue-minus-black is near the screen's own level around it
-        # (the upper envelope of the difference over a window wider than any object), so a faint film
-        # whose colour fell into a screen cluster is not taken for screen.
-        screen &= d >= config.envelope_fraction * _upper_envelope(d, max(16, config.envelope_window // f))
-    else:
-        screen = np.zeros(d.shape, bool)
-    screen_q = screen
-    if f > 1:
-        screen = cv2.resize(screen.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
-    film = None  # the cores of the films found under glare (_recover_films)
-    if config.opacity_screen == "estimated":
-        # Only large screen regions seed the level: a speck of "screen" inside an object (one cluster's
-        # stray pixels) would pull the level down to the object's and let the growth eat it.
-        if f == 2 and screen_q.shape == (h // 2, w // 2) and h % 2 == 0 and w % 2 == 0:
-            seed = _seed_from_half(screen_q, config.min_seed_area)
-        else:
-            seed = cv2.erode(screen.view(np.uint8), disc(1)).view(bool)
-            seed = steps.drop_small(seed, config.min_seed_area)
-        clipped = None  # glare past the blue frame's clip, in the seed: its difference is no level
-        if config.clip_glare:
-            # Glare past the blue frame's clip reads as opacity (steps.clipped_screen): screen, and a seed.
-            clipped = steps.drop_small(steps.clipped_screen(cv2.extractChannel(blue_c, 2), black_b, seed,
-                                                            min_region=4 * config.min_seed_area),
-                                       config.min_seed_area)
-            seed = seed | clipped if clipped.any() else seed
-        d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
-        level, background = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
-                                               iterations=config.opacity_iterations,
-                                               reject=config.opacity_reject, return_background=True,
-                                               difference=d_c, clipped=clipped)
-        alpha = opacity(blue, black, level)
-        if films:
-            film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
-                                  d_c, clipped)
-    else:
-        background, level = screen, 255.0
-        alpha = opacity(blue, black, level)
+    # Steps 2-3: colour quantisation and HSV segmentation of the screen.
+    screen_q, screen = screen_mask(blue_c, black_b, config, rng)
+    if config.opacity_screen != "estimated":
+        return blue_c, black_c, screen, opacity(blue, black, 255.0), screen, None
+    # The screen's own level, fitted on the screen and grown into the glare; the opacity against it.
+    seed, clipped = level_seed(screen_q, screen, blue_c, black_b, config)
+    d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
+    level, background = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
+                                     iterations=config.opacity_iterations, reject=config.opacity_reject,
+                                     return_background=True, difference=d_c, clipped=clipped)
+    alpha = opacity(blue, black, level)
+    film = None  # the cores of the films found under glare
+    if films:
+        film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
+                              d_c, clipped)
     return blue_c, black_c, screen, alpha, background, film
 
 
@@ -200,70 +155,15 @@ def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background
         for film, screened in zip(films_found, as_screen):
             if screened:
                 seed[film.ys, film.xs] &= ~film.core
-    level2, background2 = steps.screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
-                                             iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                             return_background=True, keep_out=keep_out, difference=d_c,
-                                             clipped=clipped)
+    level2, background2 = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
+                                       iterations=config.opacity_iterations, reject=config.opacity_reject,
+                                       return_background=True, keep_out=keep_out, difference=d_c, clipped=clipped)
     for film in films_found:
         ys, xs, m = film.ys, film.xs, film.near
         alpha2 = opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
         alpha[ys, xs][m] = alpha2[m]
         background[ys, xs][m] = background2[ys, xs][m]
     return keep_out
-
-
-def _seed_from_half(screen_q: np.ndarray, min_area: int) -> np.ndarray:
-    """The level fit's seed from a half-resolution screen mask: the full-resolution mask (each pixel a
-    2 x 2 block) eroded by the 3 x 3 cross, without its regions under ``min_area`` pixels.
-
-    The erosion is exact and never leaves half resolution: of a block's four pixels, the top-left one
-    survives when the block and its upper and left neighbours are screen, and so on (outside the frame
-    counts as screen, as for ``cv2.erode``). Regions are the blocks' 8-connected components, sized by the
-    pixels that survive in them (a full-resolution labelling's regions, up to two blocks that touch only
-    at a corner whose facing pixels did not survive)."""
-    s = screen_q.view(np.uint8)
-    pad = cv2.copyMakeBorder(s, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=1)
-    up, down, left, right = pad[:-2, 1:-1], pad[2:, 1:-1], pad[1:-1, :-2], pad[1:-1, 2:]
-    su, sd = s & up, s & down
-    quads = (su & left, su & right, sd & left, sd & right)
-    h2, w2 = s.shape
-    eroded = np.empty((2 * h2, 2 * w2), np.uint8)
-    eroded[0::2, 0::2], eroded[0::2, 1::2], eroded[1::2, 0::2], eroded[1::2, 1::2] = quads
-    alive = quads[0] | quads[1] | quads[2] | quads[3]
-    n, comp, stats = steps.components(alive)
-    blocks = stats[:, cv2.CC_STAT_AREA]
-    keep = blocks >= min_area  # surviving pixels are between 1 and 4 per block
-    unsure = ~keep & (4 * blocks >= min_area)
-    unsure[0] = False
-    if unsure.any():  # count the surviving pixels of these few regions, each in its own box
-        count = quads[0] + quads[1] + quads[2] + quads[3]
-        for i in np.flatnonzero(unsure):
-            x, y, bw, bh = stats[i, :4]
-            box = (slice(y, y + bh), slice(x, x + bw))
-            keep[i] = int(count[box][comp[box] == i].sum()) >= min_area
-    keep[0] = False
-    if keep[1:].all():
-        return eroded.view(bool)
-    kept = steps.relabel(comp, keep.astype(np.uint8))
-    kept = cv2.resize(kept, (2 * w2, 2 * h2), interpolation=cv2.INTER_NEAREST)
-    return (eroded & kept).view(bool)
-
-
-def _upper_envelope(d: np.ndarray, window: int, downsample: int = 8) -> np.ndarray:
-    """A smooth local maximum of ``d``: max filter of ``window`` px at 1/``downsample`` resolution, then a
-    Gaussian of half the window, resized back."""
-    h, w = d.shape
-    small = cv2.resize(d, (max(1, w // downsample), max(1, h // downsample)), interpolation=cv2.INTER_AREA)
-    k = max(3, (window // downsample) | 1)
-    env = cv2.dilate(small, np.ones((k, k), np.uint8))
-    env = cv2.GaussianBlur(env, (0, 0), max(1.0, k / 4), borderType=cv2.BORDER_REFLECT)
-    return cv2.resize(env, (w, h), interpolation=cv2.INTER_LINEAR)
-
-
-def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
-    order = np.argsort(values)
-    cum = np.cumsum(weights[order])
-    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
 def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.ndarray:
