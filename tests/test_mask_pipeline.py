@@ -22,7 +22,8 @@ from monitorgen.io import read_image, read_json
 from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.opacity import opacity
-from monitorgen.mask.pipeline import _by_opacity, _recover_films, _shadows, assign_instances, mask_pose, retain_freed_memory
+from monitorgen.mask.films import recover_films
+from monitorgen.mask.pipeline import _by_opacity, _shadows, assign_instances, mask_pose, retain_freed_memory
 from monitorgen.mask.placed import FilmFootprint, PlacedObject, footprint
 from monitorgen.mask.screen import screen_level, seed_from_half
 
@@ -198,7 +199,7 @@ def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(fil
     core = cv2.erode(box.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
     near = cv2.dilate(box.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
     fp = FilmFootprint(slice(0, 128), slice(0, 128), core, box, near)
-    found = _recover_films(blue, black, blue, black, screen, screen, alpha, background, [fp], cfg)
+    found = recover_films(blue, black, blue, black, screen, screen, alpha, background, [fp], cfg)
     if film:
         # The film's rim dims the screen at the box's edge: found, its opacity (median 0.07) restored.
         assert found is not None and found[core].all()

@@ -89,7 +89,7 @@ class MaskConfig:
     # Classes whose objects are mostly a nearly clear film (a pouch): under glare the growth may take the
     # film for screen. Where it took part of such an object's footprint and, just inside the footprint's
     # edge, the faint pixels dim the screen's pair difference just outside by at least film_min_step on
-    # average (a region-level test), the level is refitted without growing there (pipeline._recover_films).
+    # average (a region-level test), the level is refitted without growing there (films.recover_films).
     film_classes: tuple[str, ...] = ("medical_bag",)
     film_min_step: float = 0.04
     # ... and where the screen mask itself holds at least this share of such an object's core (a film

@@ -13,7 +13,7 @@ Per pose (paper section 2.2.2, variant B, steps 1..8; the details are in docs/ma
    a noise-adaptive threshold; their outer contours are filled (holes closed, except see-through holes
    such as a hanging lug's, where the screen shows with no opacity). A clear film that the level's growth
    took for screen under glare is found by its rim at its placed footprint's edge and recovered
-   (:func:`_recover_films`);
+   (:func:`.films.recover_films`);
 4. the object masks, one per separate region;
 5. the blue frame's non-screen pixels applied to the black frame; 6. there, after the closing, the HSV
    value (channel maximum) of the object's own light above the screen's light (black level, glare)
@@ -42,7 +42,8 @@ from ..geometry import Camera
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps
 from .config import MaskConfig
-from .opacity import background_light, channel_max, opacity, own_colour, pair_difference
+from .films import recover_films
+from .opacity import background_light, channel_max, opacity, own_colour
 from .placed import FilmFootprint, PlacedObject, footprint, pixels_per_mm, placed_footprints
 from .screen import level_seed, screen_level, screen_mask
 from .windows import bounding_window, disc, even_window
@@ -76,7 +77,7 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
     ``background`` is it grown into the glare by the level fit (see :func:`.screen.screen_level`).
     ``films``: the footprints of the placed objects of a film class; where the growth
-    took a clear film for screen, the film is recovered (see :func:`_recover_films`).
+    took a clear film for screen, the film is recovered (see :func:`.films.recover_films`).
     """
     # Step 1: closing of each channel of both frames.
     blue_c = steps.close_channels(blue, config.close_kernel)
@@ -96,74 +97,9 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     alpha = opacity(blue, black, level)
     film = None  # the cores of the films found under glare
     if films:
-        film = _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
-                              d_c, clipped)
+        film = recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
+                             d_c, clipped)
     return blue_c, black_c, screen, alpha, background, film
-
-
-def _recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config, d_c=None,
-                   clipped=None):
-    """Undo the level's growth over a nearly clear film under glare (``alpha`` and ``background`` in place).
-
-    Glare washes the screen out of its HSV range and the level fit grows into it ring by ring (cells of
-    opacity below ``opacity_reject``). A clear film under the glare has no step there: its faintest cells
-    join, the refitted level sinks towards the film's own, the next ring joins, and the film is taken for
-    screen. A box corner that the object does not fill (a drainage bag's outlet, a tab) is screen under
-    the same glare and must be grown into, so the test is local, at the edge of the object's projected
-    footprint (``films``: its core, undilated hull and dilated footprint): just inside the hull (3-8 px)
-    a film dims the screen's pair difference by its opacity against the same difference just outside
-    (2-6 px, screen pixels, a local normalised mean: the glare is smooth over 10 px), bare screen does
-    not. Where the growth took at least ``min_object_area`` pixels of a film object's core and that
-    region-level step over the inner band's faint pixels (opacity below ``alpha_threshold``) is at least
-    ``film_min_step`` and four standard errors, the level is fitted again with the growth kept out of
-    those objects' cores, and their dilated footprints take its opacity and background.
-    """
-    films_found, as_screen = [], []
-    for film in films:
-        ys, xs = film.ys, film.xs
-        grown = background[ys, xs] & ~screen[ys, xs] & film.core
-        # A film fainter than the screen test's margin (1 - envelope_fraction) is screen to step 3 itself:
-        # where the screen mask holds most of the core, the same edge test decides.
-        screened = cv2.countNonZero((screen[ys, xs] & film.core).view(np.uint8))
-        taken_as_screen = screened >= config.film_screen_fraction * cv2.countNonZero(film.core.view(np.uint8))
-        if cv2.countNonZero(grown.view(np.uint8)) < config.min_object_area and not taken_as_screen:
-            continue
-        hull_w = film.hull.view(np.uint8)
-        inside = cv2.distanceTransform(hull_w, cv2.DIST_L2, 3)
-        outside = cv2.distanceTransform(1 - hull_w, cv2.DIST_L2, 3)
-        band_in = (inside >= 3) & (inside <= 8) & (alpha[ys, xs] < config.alpha_threshold)
-        band_out = ((outside >= 2) & (outside <= 6) & background[ys, xs]).astype(np.float32)
-        d = pair_difference(blue_c[ys, xs], black_c[ys, xs]) if d_c is None else d_c[ys, xs]
-        num = cv2.GaussianBlur(d * band_out, (0, 0), 4.0)
-        den = cv2.GaussianBlur(band_out, (0, 0), 4.0)
-        ok = band_in & (den > 0.02)
-        n = int(np.count_nonzero(ok))
-        if n < config.film_min_band:
-            continue
-        step = 1.0 - d[ok] / np.maximum(num[ok] / den[ok], 1.0)
-        mean, sd = float(step.mean()), float(step.std())
-        if mean >= config.film_min_step and mean >= 4.0 * sd / np.sqrt(n):
-            films_found.append(film)
-            as_screen.append(taken_as_screen)
-    if not films_found:
-        return None
-    keep_out = np.zeros(alpha.shape, bool)
-    for film in films_found:
-        keep_out[film.ys, film.xs] |= film.core
-    if any(as_screen):  # those films no longer seed the level either
-        seed = seed.copy()
-        for film, screened in zip(films_found, as_screen):
-            if screened:
-                seed[film.ys, film.xs] &= ~film.core
-    level2, background2 = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
-                                       iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                       return_background=True, keep_out=keep_out, difference=d_c, clipped=clipped)
-    for film in films_found:
-        ys, xs, m = film.ys, film.xs, film.near
-        alpha2 = opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])
-        alpha[ys, xs][m] = alpha2[m]
-        background[ys, xs][m] = background2[ys, xs][m]
-    return keep_out
 
 
 def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.ndarray:
@@ -317,7 +253,7 @@ def confirm_by_own_light(candidate, black_c, screen, background, op: OpacityFiel
         if shadow.any():  # most poses have none
             candidate &= ~shadow
     if film is not None:
-        # A film found under glare (_recover_films: its rim dims the screen at the footprint's edge) covers
+        # A film found under glare (recover_films: its rim dims the screen at the footprint's edge) covers
         # its core footprint, however faint parts of it read against a level filled in from around it.
         candidate |= film if op.not_void is None else film & op.not_void
     return candidate, light_level
@@ -703,7 +639,7 @@ def _reopen_see_through_holes(filled: np.ndarray, candidate: np.ndarray, alpha: 
     """Filling the outer contour closes every hole; a hole where the screen shows with no opacity at all
     (a hanging lug's hole) is real and opens again: its lower quartile of opacity is within twice the
     screen's noise of zero. Holes with opacity (a clear film, however faint) stay closed, and so does any
-    hole in ``keep_closed`` (the cores of the films that :func:`_recover_films` found: a pouch's faintest
+    hole in ``keep_closed`` (the cores of the films that :func:`.films.recover_films` found: a pouch's faintest
     film, its level filled in from around it, can read as clear)."""
     holes = filled & ~candidate
     if keep_closed is not None:
