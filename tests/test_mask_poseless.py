@@ -172,3 +172,14 @@ def test_end_cue_reads_the_key_then_the_frame_and_says_when_neither_tells():
     point, cue = end_cue(region, opaque, None, _seal(False))
     assert cue == "opacity" and point[0] < 70
     assert end_cue(region, alpha, None, _seal(False)) == (None, "none")  # evenly opaque: no end
+
+
+def test_the_frame_cue_leaves_out_a_side_the_outline_runs_along():
+    alpha = np.full((80, 200), 0.95, np.float32)
+    lying = np.zeros((80, 200), bool)
+    lying[50:, 80:] = True  # along the frame's bottom edge, its right end beyond the right edge
+    point, cue = end_cue(lying, alpha, np.zeros_like(lying), _seal(True))
+    assert cue == "frame" and point[0] == 199
+    squat = np.zeros((80, 200), bool)
+    squat[40:, 160:] = True  # a short piece: its axis may lie across the object, every side counts
+    assert end_cue(squat, alpha, np.zeros_like(squat), _seal(True)) == (None, "none")

@@ -173,6 +173,9 @@ END_EDGE_SPAN = 0.5
 from its centre along its long axis, either way."""
 END_EDGE_MIN_PIXELS = 3
 """The least pixels on the frame's edge at one end (none at the other) for the frame cue to tell."""
+END_FRAME_ALONG_ASPECT = 1.5
+"""The least aspect (long over short, from the outline's second moments) for the frame cue to leave out a
+side of the frame that the outline runs along (:func:`_frame_cut_ends`)."""
 
 
 @dataclass(frozen=True)
@@ -210,7 +213,8 @@ def end_cue(region: np.ndarray, alpha: np.ndarray, key: np.ndarray | None, part:
     A part with a colour key (``key``: its bool mask over the frame): ``"key"``, the key on the region's
     pixels of the part's opacity range (at least the key's ``min_pixels``); else ``"frame"``, exactly one
     end of the outline on the frame's edge (at least :data:`END_EDGE_MIN_PIXELS` pixels there, none at
-    the other): the part lies beyond it (its key would show otherwise). A part without a key:
+    the other; a side of the frame the outline runs along, with pixels at both ends, left out): the part
+    lies beyond it (its key would show otherwise). A part without a key:
     ``"opacity"``, its most opaque pixels (at least :data:`END_OPAQUE_ALPHA`, ``min_pixels`` of them).
 
     Why not opacity for a keyed part: with the default bag's cap out of view its most opaque pixels lie
@@ -219,8 +223,9 @@ def end_cue(region: np.ndarray, alpha: np.ndarray, key: np.ndarray | None, part:
     ys, xs = np.nonzero(region)
     pts = np.c_[xs, ys].astype(np.float64)
     centre = pts.mean(axis=0)
-    _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
+    var, vecs = np.linalg.eigh(np.cov((pts - centre).T))
     axis = vecs[:, -1]  # the principal axis (largest variance)
+    aspect = float(np.sqrt(var[-1] / max(var[0], 1e-9)))  # long side over short side, for a rectangle
     t = (pts - centre) @ axis
     half = max(float(np.abs(t).max()), 1.0)
     least = END_MIN_OFFSET * half
@@ -234,14 +239,31 @@ def end_cue(region: np.ndarray, alpha: np.ndarray, key: np.ndarray | None, part:
     k = key[ys, xs] & (a >= lo) & (a <= hi)
     if k.sum() >= max(1, part.key.min_pixels) and abs(t[k].mean()) >= least:
         return centre + t[k].mean() * axis, "key"
-    h, w = region.shape
-    edge = (xs == 0) | (ys == 0) | (xs == w - 1) | (ys == h - 1)
-    ends = [edge & (t >= END_EDGE_SPAN * half), edge & (t <= -END_EDGE_SPAN * half)]
+    ends = _frame_cut_ends(xs, ys, t, half, region.shape, along=aspect >= END_FRAME_ALONG_ASPECT)
     counts = [int(e.sum()) for e in ends]
     for this, other in ((0, 1), (1, 0)):
         if counts[this] >= END_EDGE_MIN_PIXELS and counts[other] == 0:
             return pts[ends[this]].mean(axis=0), "frame"
     return None, "none"
+
+
+def _frame_cut_ends(xs: np.ndarray, ys: np.ndarray, t: np.ndarray, half: float, shape: tuple[int, int],
+                    along: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The region's pixels (``xs``, ``ys``; ``t`` along its long axis) on the frame's edge at its +t and its
+    -t end (beyond :data:`END_EDGE_SPAN` half-lengths). With ``along`` (an outline long enough for its
+    axis to be the object's), only over the frame's sides that cut the outline at one end: a side that
+    holds pixels of both ends runs along the outline (an object lying along the frame's edge) and tells
+    nothing of which end the frame cut. A squat piece's axis may lie across the object (a bag cut short
+    by the frame): there every side counts."""
+    h, w = shape
+    plus, minus = t >= END_EDGE_SPAN * half, t <= -END_EDGE_SPAN * half
+    at_plus, at_minus = np.zeros(len(xs), bool), np.zeros(len(xs), bool)
+    for side in (xs == 0, ys == 0, xs == w - 1, ys == h - 1):
+        if along and (side & plus).any() and (side & minus).any():
+            continue
+        at_plus |= side & plus
+        at_minus |= side & minus
+    return at_plus, at_minus
 
 
 def face_part(box: P.PlacedObject, camera: P.Camera, toward_uv: np.ndarray, end: float) -> P.PlacedObject:
