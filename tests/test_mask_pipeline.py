@@ -23,9 +23,10 @@ from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.opacity import opacity
 from monitorgen.mask.films import recover_films
-from monitorgen.mask.pipeline import _by_opacity, _shadows, assign_instances, mask_pose, retain_freed_memory
+from monitorgen.mask.pipeline import _by_opacity, assign_instances, mask_pose, retain_freed_memory
 from monitorgen.mask.placed import FilmFootprint, PlacedObject, footprint
 from monitorgen.mask.screen import screen_level, seed_from_half
+from monitorgen.mask.shadows import cast_shadows
 
 
 def scaled_goal(goal: float, side: int) -> float:
@@ -212,7 +213,7 @@ def test_recover_films_finds_a_film_under_glare_and_leaves_a_bare_box_corner(fil
 
 
 @pytest.mark.parametrize("dims_black", [True, False])
-def test_shadows_drops_a_faint_region_darker_than_the_screen_light_and_keeps_a_film(dims_black):
+def test_cast_shadows_drops_a_faint_region_darker_than_the_screen_light_and_keeps_a_film(dims_black):
     # A faint region (opacity 0.12) next to an opaque object: a cast shadow on the screen dims the black
     # frame's light below the screen's (own light < 0), a film adds its own light (own light > 0).
     rng = np.random.default_rng(0)
@@ -224,7 +225,7 @@ def test_shadows_drops_a_faint_region_darker_than_the_screen_light_and_keeps_a_f
     own[30:90, 20:60] += 30.0
     own[30:90, 60:75] += -6.0 if dims_black else 6.0
     candidate = alpha >= 0.08
-    shadow = _shadows(candidate, alpha, own, cfg)
+    shadow = cast_shadows(candidate, alpha, own, cfg)
     assert not shadow[30:90, 20:60].any()  # the opaque object is never a shadow
     if dims_black:
         assert shadow[30:90, 60:75].all() and not shadow[~candidate].any()
