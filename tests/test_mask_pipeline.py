@@ -23,7 +23,8 @@ from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.opacity import opacity
 from monitorgen.mask.films import recover_films
-from monitorgen.mask.pipeline import _by_opacity, assign_instances, mask_pose, retain_freed_memory
+from monitorgen.mask.instances import assign_instances, split_by_opacity
+from monitorgen.mask.pipeline import mask_pose, retain_freed_memory
 from monitorgen.mask.placed import FilmFootprint, PlacedObject, footprint
 from monitorgen.mask.screen import screen_level, seed_from_half
 from monitorgen.mask.shadows import cast_shadows
@@ -273,10 +274,10 @@ def test_split_by_opacity_gives_a_pouch_strip_under_a_slanted_bottles_box_back_t
     alpha[:, :28] = 0.95  # the bottle ends at column 28; the pouch (0.6) starts there
     region = np.ones((h, w), bool)
     depth_rule = np.where(np.arange(w) < 34, 0, 1)[None, :].repeat(h, axis=0)[region]  # box 0 = bottle
-    best = _by_opacity(depth_rule, region, alpha, [bottle_box, pouch_box], 0.2, 20)
+    best = split_by_opacity(depth_rule, region, alpha, [bottle_box, pouch_box], 0.2, 20)
     owner = np.empty((h, w), int)
     owner[region] = best
     assert (owner[:, :28] == 0).all() and (owner[:, 28:] == 1).all()
     # objects of one opacity (two bags): the depth rule stands
     same = np.full((h, w), 0.6, np.float32)
-    assert (_by_opacity(depth_rule, region, same, [bottle_box, pouch_box], 0.2, 20) == depth_rule).all()
+    assert (split_by_opacity(depth_rule, region, same, [bottle_box, pouch_box], 0.2, 20) == depth_rule).all()

@@ -41,24 +41,15 @@ from ..formats.dataset import background_class
 from ..geometry import Camera
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps
+from .candidates import OpacityField, confirm_by_own_light, opacity_candidates, opacity_field
 from .config import MaskConfig
 from .edges import refine_edges, reopen_see_through_holes
 from .films import recover_films
-from .opacity import background_light, channel_max, opacity, own_colour
-from .placed import FilmFootprint, PlacedObject, footprint, pixels_per_mm, placed_footprints
+from .instances import Instance, Regions, assign_instances, label_maps, opacity_matte
+from .opacity import opacity, own_colour
+from .placed import FilmFootprint, PlacedObject, pixels_per_mm, placed_footprints
 from .screen import level_seed, screen_level, screen_mask
-from .shadows import cast_shadows
-from .windows import bounding_window, disc
-
-
-@dataclass
-class Instance:
-    """One labelled object instance: its id in the label map, class, pixel count and the placed object."""
-
-    instance: int
-    class_id: int
-    area: int
-    placed_index: int
+from .windows import bounding_window
 
 
 @dataclass
@@ -102,19 +93,6 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
         film = recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
                              d_c, clipped)
     return blue_c, black_c, screen, alpha, background, film
-
-
-def _overlaps(comp: np.ndarray, n: int, feet: np.ndarray, n_placed: int) -> np.ndarray:
-    """(n + 1) x (n_placed + 1) int64 pixel counts of region r (0: none) in footprint i (0: none)."""
-    cells = (n + 1) * (n_placed + 1)
-    if cells <= 256 and feet.dtype == np.uint8:
-        # Both label images fit 8 bits: the joint histogram of one 8-bit image (cv2.calcHist).
-        scale = (np.arange(256) * (n_placed + 1)).clip(0, 255).astype(np.uint8)
-        pair = cv2.add(cv2.LUT(comp if comp.dtype == np.uint8 else comp.astype(np.uint8), scale), feet)
-        hist = cv2.calcHist([pair], [0], None, [256], [0, 256]).ravel()[:cells]
-        return np.rint(hist).astype(np.int64).reshape(n + 1, n_placed + 1)
-    pair = comp.astype(np.int64) * (n_placed + 1) + feet
-    return np.bincount(pair.ravel(), minlength=cells).reshape(n + 1, n_placed + 1)
 
 
 _SCALED: dict = {}
@@ -198,69 +176,6 @@ def mask_pose(
                      regions.instances(placed), regions.dropped)
 
 
-@dataclass
-class OpacityField:
-    """Step 3's opacity, ready for the object tests: ``smooth`` (Gaussian ``alpha_smooth_sigma``), the
-    screen's robust opacity ``noise``, the object ``threshold`` ``max(alpha_threshold, k noise)``, and the
-    ``void`` (bezel, table; ``not_void`` None when there is none, the usual view)."""
-
-    smooth: np.ndarray
-    background: np.ndarray
-    noise: float
-    threshold: float
-    void: np.ndarray
-    not_void: np.ndarray | None
-
-
-def opacity_field(alpha: np.ndarray, background: np.ndarray, feet: np.ndarray, cfg: MaskConfig) -> OpacityField:
-    """The smoothed opacity, the screen's noise (from every 3rd pixel in each direction: plenty for a
-    median), the threshold and the void."""
-    alpha_s = cv2.GaussianBlur(alpha, (0, 0), cfg.alpha_smooth_sigma) if cfg.alpha_smooth_sigma > 0 else alpha
-    sub_bg = background[::3, ::3]
-    noise = _robust_sd(alpha_s[::3, ::3][sub_bg]) if sub_bg.any() else 0.0
-    threshold = max(cfg.alpha_threshold, cfg.alpha_noise_factor * noise)
-    void = _void_region(alpha_s, feet, cfg)
-    # Usually no void at all (the screen fills the frame): then every "& ~void" is skipped.
-    return OpacityField(alpha_s, background, noise, threshold, void, ~void if void.any() else None)
-
-
-def opacity_candidates(op: OpacityField) -> np.ndarray:
-    """Step 4's candidates: smoothed opacity at or above the threshold, off the void."""
-    candidate = op.smooth >= op.threshold
-    if op.not_void is not None:
-        candidate &= op.not_void
-    return candidate
-
-
-def confirm_by_own_light(candidate, black_c, screen, background, op: OpacityField, film, cfg: MaskConfig):
-    """Steps 5-6: the black frame's own light above the screen's light there (black level, glare; its
-    HSV value, the channel maximum) where the blue frame shows no screen confirms faint regions at half
-    the threshold; faint regions darker than the screen's light are cast shadows and leave; the cores of
-    films recovered under glare join. Returns the candidates and the black frame's light field."""
-    black_value = channel_max(black_c)
-    light_level = background_light(black_c, background, cfg.opacity_screen_sigma, light=black_value)
-    own_light = cv2.subtract(black_value, light_level, dtype=cv2.CV_32F)
-    # Step 5 (apply_mask, in one OpenCV copy): the own light where the blue frame shows no screen.
-    not_screen = ~screen
-    if op.not_void is not None:
-        not_screen &= op.not_void
-    masked = cv2.copyTo(own_light, not_screen.view(np.uint8), np.zeros_like(own_light))
-    lit = cv2.GaussianBlur(masked, (0, 0), 1.0) >= cfg.black_min_value
-    lit &= op.smooth >= 0.5 * op.threshold
-    if op.not_void is not None:
-        lit &= op.not_void
-    candidate |= lit
-    if cfg.shadow_max_alpha > 0:
-        shadow = cast_shadows(candidate, op.smooth, own_light, cfg, light_level)
-        if shadow.any():  # most poses have none
-            candidate &= ~shadow
-    if film is not None:
-        # A film found under glare (recover_films: its rim dims the screen at the footprint's edge) covers
-        # its core footprint, however faint parts of it read against a level filled in from around it.
-        candidate |= film if op.not_void is None else film & op.not_void
-    return candidate, light_level
-
-
 def outline_objects(candidate: np.ndarray, op: OpacityField, film, cfg: MaskConfig) -> np.ndarray:
     """Step 3's outer contours filled (holes closed), step 7's outlines moved to the half-opacity line,
     then see-through holes (a lug's) opened again."""
@@ -269,155 +184,6 @@ def outline_objects(candidate: np.ndarray, op: OpacityField, film, cfg: MaskConf
     if op.not_void is not None:
         refined &= op.not_void
     return reopen_see_through_holes(refined, candidate, op.smooth, op.noise, cfg, film)
-
-
-@dataclass
-class Regions:
-    """Step 4's object regions on their bounding ``window``: labels ``comp`` (1..``n``; 8-bit when
-    n < 255), pixels per region, and the placed object each belongs to (``owner``, -1: none)."""
-
-    window: tuple[slice, slice]
-    shape: tuple[int, int]
-    comp: np.ndarray
-    n: int
-    sizes: np.ndarray
-    owner: np.ndarray
-    dropped: int
-
-    def owners(self, placed: list[PlacedObject]) -> list[int]:
-        """The placed objects that got a region, by instance number."""
-        return sorted({int(k) for k in self.owner[1:] if k >= 0}, key=lambda i: placed[i].instance)
-
-    def instances(self, placed: list[PlacedObject]) -> list[Instance]:
-        return [Instance(placed[k].instance, placed[k].class_id, int(self.sizes[self.owner == k].sum()), k)
-                for k in self.owners(placed)]
-
-    def per_region(self, values: np.ndarray, dtype=np.uint8) -> np.ndarray:
-        """A per-region table (index 0: no region) looked up on the window."""
-        return steps.relabel(self.comp, values.astype(dtype))
-
-
-def assign_instances(objects: np.ndarray, feet: np.ndarray, placed: list[PlacedObject], cfg: MaskConfig,
-                     camera: Camera | None = None, alpha: np.ndarray | None = None) -> Regions:
-    """Step 4: one region per separate object; each goes to the placed object whose footprint it overlaps
-    most (regions of one object merge; a region overlapping none is dropped and counted). Two objects
-    whose outlines touch make one region: with ``camera``, a region that holds at least
-    ``min_object_area`` pixels inside each of two or more placed objects' own (undilated) boxes is split
-    between them (:func:`_split_touching`). Every region lies inside the regions' bounding box: labelled,
-    counted and looked up there only (a window's raster order is the frame's, so the same labels; outside
-    it every table gives its entry 0)."""
-    h, w = objects.shape
-    win = bounding_window(objects, 0)
-    if win[0].stop <= win[0].start or win[1].stop <= win[1].start:
-        win = (slice(0, h), slice(0, w))
-    comp, n = steps.object_masks(objects[win], cfg.min_object_area)
-    if n < 255:  # 8-bit labels: every look-up is one cv2.LUT
-        comp = comp.astype(np.uint8)
-    # Row 0 (the pixels of no region) counts only the window's and is never used.
-    overlap = _overlaps(comp, n, feet[win], len(placed))
-    sizes = overlap.sum(axis=1)  # pixels per region
-    overlap[:, 0] = 0  # outside every footprint
-    owner = np.where(overlap.max(axis=1) > 0, overlap.argmax(axis=1) - 1, -1)
-    owner[0] = -1
-    if camera is not None and len(placed) > 1:
-        # Regions in two or more dilated footprints by min_object_area each: candidates for a split.
-        shared = np.flatnonzero((overlap[:, 1:] >= cfg.min_object_area).sum(axis=1) >= 2)
-        shared = shared[shared > 0]  # row 0: the window's pixels of no region
-        if len(shared):
-            split = _split_touching(comp, n, shared, overlap, owner, placed, camera, win, cfg.min_object_area,
-                                    None if alpha is None else alpha[win], cfg.split_opacity_gap)
-            if split is not None:
-                comp, n, sizes, owner = split
-    return Regions(win, (h, w), comp, n, sizes, owner, int((owner[1:] < 0).sum()))
-
-
-def _split_touching(comp, n, shared, overlap, owner, placed, camera, win, min_area, alpha=None, opacity_gap=0.0):
-    """Split the ``shared`` regions that hold at least ``min_area`` pixels inside each of two or more
-    placed objects' undilated projected boxes (two objects whose outlines touch, merged by the blur of
-    their edges): each of their pixels goes to the box it lies deepest in (signed distance to the box's
-    outline: inside positive). Returns the new (comp, n, sizes, owner), or None when no region splits."""
-    ys, xs = win
-    shape = (ys.stop - ys.start, xs.stop - xs.start)
-    hulls = {}
-
-    def depth(k):  # signed distance to object k's undilated box, on the window
-        if k not in hulls:
-            full = footprint(placed[k], camera, 0).view(np.uint8)[ys, xs]
-            inside = cv2.distanceTransform(np.ascontiguousarray(full), cv2.DIST_L2, 3)
-            outside = cv2.distanceTransform(np.ascontiguousarray(1 - full), cv2.DIST_L2, 3)
-            hulls[k] = (full.view(bool), inside - outside)
-        return hulls[k]
-
-    comp = comp.astype(np.int32)
-    new_owner = {}
-    nxt = n + 1
-    changed = False
-    for r in shared:
-        m = comp == r
-        cands = [k for k in np.flatnonzero(overlap[r, 1:] >= min_area)]
-        inside = [k for k in cands if int(np.count_nonzero(m & depth(k)[0])) >= min_area]
-        if len(inside) < 2:
-            continue
-        best = np.argmax(np.stack([depth(k)[1][m] for k in inside]), axis=0)
-        if alpha is not None and opacity_gap > 0:
-            best = _by_opacity(best, m, alpha, [depth(k)[0] for k in inside], opacity_gap, min_area)
-        ids = np.empty(len(inside), np.int32)
-        for j, k in enumerate(inside):
-            ids[j] = r if j == 0 else nxt
-            new_owner[int(ids[j])] = int(k)
-            if j:
-                nxt += 1
-        comp[m] = ids[best]
-        changed = True
-    if not changed:
-        return None
-    n_new = nxt - 1
-    sizes = np.bincount(comp.ravel(), minlength=n_new + 1)
-    owner = np.concatenate([owner, np.full(n_new - n, -1, owner.dtype)])
-    for r, k in new_owner.items():
-        owner[r] = k
-    return (comp.astype(np.uint8) if n_new < 255 else comp), n_new, sizes, owner
-
-
-def _by_opacity(best, m, alpha, boxes, gap, min_area):
-    """Where the region's pixels lie in two or more boxes (a tall object seen at a slant covers its
-    neighbour's side with its box), give each to the object whose opacity it is nearest, when the objects'
-    opacities differ by at least ``gap``: each object's median opacity over the region's pixels in its
-    own box only (a bottle 0.95, a pouch 0.6). Pixels in one box only keep the depth rule's answer."""
-    inb = np.stack([b[m] for b in boxes])  # (objects, pixels)
-    alone = inb & (inb.sum(axis=0) == 1)
-    med = []
-    for j in range(len(boxes)):
-        if int(alone[j].sum()) < min_area:
-            return best
-        med.append(float(np.median(alpha[m][alone[j]])))
-    med = np.asarray(med)
-    if med.max() - med.min() < gap:
-        return best
-    shared = inb.sum(axis=0) >= 2
-    near = np.argmin(np.abs(alpha[m][None, :] - med[:, None]) + np.where(inb, 0.0, np.inf), axis=0)
-    out = best.copy()
-    out[shared] = near[shared]
-    return out
-
-
-def label_maps(regions: Regions, placed: list[PlacedObject], op: OpacityField, part: np.ndarray,
-               background: int = L.TABLE) -> L.LabelMap:
-    """Semantic (``background``, the table, where no object, void on top), instance and part maps of the frame."""
-    n, win = regions.n, regions.window
-    sem_of = np.zeros(n + 1, np.uint8)
-    inst_of = np.zeros(n + 1, np.uint8)
-    for r in range(1, n + 1):
-        if regions.owner[r] >= 0:
-            sem_of[r] = placed[regions.owner[r]].class_id
-            inst_of[r] = placed[regions.owner[r]].instance
-    semantic = np.full(regions.shape, np.uint8(background))
-    semantic[win] = regions.per_region(np.where(sem_of > 0, sem_of, background))
-    if op.not_void is not None:  # regions never lie on void (outline_objects excludes it)
-        np.copyto(semantic, np.uint8(L.VOID), where=op.void)
-    instance = np.zeros(regions.shape, np.uint8)
-    instance[win] = regions.per_region(inst_of)
-    return L.LabelMap(semantic, instance, part)
 
 
 def object_parts(regions: Regions, placed: list[PlacedObject], camera: Camera, blue, black, alpha, alpha_s,
@@ -442,69 +208,6 @@ def object_parts(regions: Regions, placed: list[PlacedObject], camera: Camera, b
                           parts, cfg, ppmm, part_priors(obj, camera, parts, ppmm, (ys, xs)), tax)
         part[ys, xs][m] = sub[m]
     return part
-
-
-def opacity_matte(alpha: np.ndarray, regions: Regions) -> np.ndarray:
-    """The opacity on the objects and one pixel around them (their 3 x 3 dilation, computed on the
-    regions' window grown by one pixel: it reaches no further), 0 elsewhere."""
-    h, w = regions.shape
-    win = regions.window
-    ys1 = slice(max(0, win[0].start - 1), min(h, win[0].stop + 1))
-    xs1 = slice(max(0, win[1].start - 1), min(w, win[1].stop + 1))
-    objects1 = np.zeros((ys1.stop - ys1.start, xs1.stop - xs1.start), np.uint8)
-    objects1[win[0].start - ys1.start : win[0].stop - ys1.start, win[1].start - xs1.start : win[1].stop - xs1.start] = \
-        regions.per_region(regions.owner >= 0)
-    near = cv2.dilate(objects1, disc(1))
-    matte = np.zeros_like(alpha)
-    matte[ys1, xs1] = cv2.copyTo(alpha[ys1, xs1], near, np.zeros(near.shape, alpha.dtype))
-    return matte
-
-
-def _robust_sd(values: np.ndarray) -> float:
-    """Standard deviation from the median absolute deviation (1.4826 MAD), robust to a few outliers."""
-    if values.size == 0:
-        return 0.0
-    sample = values[:: max(1, values.size // 20000)]
-    med = _median(np.partition(sample, _median_kth(sample.size)))
-    dev = np.subtract(sample, med)
-    np.abs(dev, out=dev)
-    dev.partition(_median_kth(dev.size))  # in place: dev is our own
-    return float(1.4826 * _median(dev))
-
-
-def _median_kth(n: int) -> tuple[int, ...]:
-    return (n // 2,) if n % 2 else (n // 2 - 1, n // 2)
-
-
-def _median(part: np.ndarray):
-    """``np.median`` of an array already partitioned at :func:`_median_kth` (the middle element, or the
-    mean of the middle two in the array's own dtype, as ``np.median`` takes it; without its NaN check's
-    extra partition point and copy: the values are opacities, never NaN)."""
-    n = part.size
-    return part[n // 2] if n % 2 else np.mean(part[n // 2 - 1 : n // 2 + 1])
-
-
-def _void_region(alpha: np.ndarray, any_foot: np.ndarray, cfg: MaskConfig) -> np.ndarray:
-    """What is not screen: the monitor's bezel and the table show the same in both frames (opacity 1)
-    and lie outside every placed object's footprint (``any_foot``: non-zero inside one; bool or the
-    footprint label image), reaching the image border."""
-    # Void reaches the image border: none there, none at all (the usual view, screen filling the frame);
-    # the border tested first, on its four lines only.
-    if not any(((alpha[e] >= 0.5) & (any_foot[e] == 0)).any()
-               for e in ((0, slice(None)), (-1, slice(None)), (slice(None), 0), (slice(None), -1))):
-        return np.zeros(alpha.shape, bool)
-    cand = (alpha >= 0.5) & (any_foot == 0)
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
-    out = np.zeros(alpha.shape, bool)
-    h, w = alpha.shape
-    for i in range(1, n):
-        x, y, bw, bh, area = stats[i]
-        if area < cfg.min_object_area or not (x == 0 or y == 0 or x + bw == w or y + bh == h):
-            continue
-        m = comp == i
-        if float(np.median(alpha[m])) >= cfg.void_min_alpha:
-            out |= m
-    return out
 
 
 def _planes(blue, black, alpha, light_level, crop, parts) -> dict[str, np.ndarray]:
