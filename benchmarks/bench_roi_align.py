@@ -1,14 +1,14 @@
-"""The RoI poolings' forward + backward alone, torchvision's backward against the channel-split one.
+"""The RoI poolings' forward + backward alone: torchvision's backward against model.heads.roi_align's.
 
 ``python -m benchmarks.bench_roi_align [--config C] [--dataset DS] [--weights CKPT] [--rounds N] [--threads T]``.
 One training forward of the network at ``make train``'s config (configs/default.toml; or of a trained
 checkpoint, whose proposals give the mask pooling a trained network's positives) on the batch that
 :mod:`benchmarks.bench_train_profile` uses records what the box and the mask pooling receive (the FPN levels,
 the sampled RoIs, the image sizes); each pooling then runs forward and backward (a fixed random output
-gradient) on fresh leaves of those levels, in the channels-last layout training gives them, with
-``parallel_backward`` off (torchvision's backward: :mod:`model.heads.roi_align`) and on, one call of each per
-round; the ratio old / new is the median of per-round ratios (> 1: the channel-split backward is faster).
-The gradients of the two are compared for equality each round.
+gradient) on fresh leaves of those levels, in the channels-last layout training gives them, with each
+``backward`` of :mod:`model.heads.roi_align` (torchvision's first), one call of each per round; the ratio
+torchvision / other is the median of per-round ratios (> 1: faster than torchvision's). Each round checks
+that the gradients equal torchvision's to the bit (and their largest difference).
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def timed(pool, levels: dict, boxes: list, sizes: list, grad: torch.Tensor) -> t
     return time.perf_counter() - t0, grads
 
 
-def bench(inputs: dict[str, tuple], rounds: int) -> dict:
+def bench(inputs: dict[str, tuple], rounds: int, backwards: tuple[str, ...] = ("torchvision", "sparse", "channels")) -> dict:
     result = {}
     for name, ((levels, boxes, sizes), pool) in inputs.items():
         boxes = [b.detach() for b in boxes]
@@ -65,21 +65,24 @@ def bench(inputs: dict[str, tuple], rounds: int) -> dict:
         grad = torch.randn((n, next(iter(levels.values())).shape[1], *pool.output_size),
                            generator=torch.Generator().manual_seed(0))
         per_level = torch.bincount(pool.map_levels(boxes), minlength=len(levels)).tolist()
-        times: dict[bool, list[float]] = {False: [], True: []}
-        equal = True
+        times: dict[str, list[float]] = {b: [] for b in backwards}
+        equal = {b: True for b in backwards}
+        diff = {b: 0.0 for b in backwards}
         for r in range(rounds + 1):
             got = {}
-            for parallel in (False, True):
-                pool.parallel_backward = parallel
-                t, got[parallel] = timed(pool, levels, boxes, sizes, grad)
+            for b in backwards:
+                pool.backward = b
+                t, got[b] = timed(pool, levels, boxes, sizes, grad)
                 if r:  # the first round warms up
-                    times[parallel].append(t)
-            equal &= all((a is None and b is None) or torch.equal(a, b) for a, b in zip(got[False], got[True]))
-        ratio = float(np.median(np.array(times[False]) / np.array(times[True])))
+                    times[b].append(t)
+                pairs = [(x, y) for x, y in zip(got[b], got[backwards[0]]) if x is not None or y is not None]
+                equal[b] &= all(x is not None and y is not None and torch.equal(x, y) for x, y in pairs)
+                diff[b] = max([diff[b], *(float((x - y).abs().max()) for x, y in pairs if x is not None and y is not None)])
         result[name] = {"rois": n, "rois_per_level": per_level, "output_size": list(pool.output_size),
-                        "torchvision_ms": round(1000 * float(np.median(times[False])), 1),
-                        "channel_split_ms": round(1000 * float(np.median(times[True])), 1),
-                        "speedup": round(ratio, 3), "gradients_equal": bool(equal)}
+                        "ms": {b: round(1000 * float(np.median(t)), 1) for b, t in times.items()},
+                        "speedup": {b: round(float(np.median(np.array(times[backwards[0]]) / np.array(t))), 3)
+                                    for b, t in times.items()},
+                        "equal_to_torchvision": equal, "max_abs_difference": diff}
     return result
 
 
@@ -98,9 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"RoI poolings at {args.config} ({config.batch_size} x {config.model.input_size} px, {args.threads} threads), "
           f"forward + backward, median of {args.rounds} interleaved rounds:")
     for name, r in result.items():
-        print(f"{name:14s} {r['rois']:4d} RoIs (per level {r['rois_per_level']}) at {r['output_size']}: torchvision "
-              f"{r['torchvision_ms']:6.1f} ms, channel-split {r['channel_split_ms']:6.1f} ms, x{r['speedup']:.2f}, "
-              f"gradients equal: {r['gradients_equal']}")
+        print(f"{name:14s} {r['rois']:4d} RoIs (per level {r['rois_per_level']}) at {r['output_size']}: " + ", ".join(
+            f"{b} {ms:6.1f} ms x{r['speedup'][b]:.2f} (equal {r['equal_to_torchvision'][b]}, "
+            f"max diff {r['max_abs_difference'][b]:.1e})" for b, ms in r["ms"].items()))
     return 0
 
 

@@ -8,8 +8,8 @@ checks each new path against them (the same values and gradients to float tolera
 * ``heads``: the semantic and part classifiers on the concat of the trunk's maps upsampled to 1/4
   (:func:`model.heads.semantic.classify_trunk` classifies each map first and upsamples the few logits);
 * ``activations``: the backbone's ReLU6 in place in training (autograd then copies each one's input first);
-* ``roi_align``: torchvision's RoIAlign backward on one thread (:mod:`model.heads.roi_align` splits it by
-  channels over the intra-op threads; the same gradient to the bit).
+* ``roi_align``: torchvision's RoIAlign backward, one serial loop (:mod:`model.heads.roi_align` computes the
+  same gradient as one sparse-dense product).
 
 Nothing here is used by training itself.
 """
@@ -89,6 +89,6 @@ def legacy(net: torch.nn.Module, names: list[str]) -> Iterator[None]:
             stack.callback(net.backbone.train, net.backbone.training)
         if "roi_align" in names:
             for pool in (m for m in net.modules() if isinstance(m, MultiScaleRoIAlign)):
-                stack.callback(setattr, pool, "parallel_backward", pool.parallel_backward)
-                pool.parallel_backward = False
+                stack.callback(setattr, pool, "backward", pool.backward)
+                pool.backward = "torchvision"
         yield
