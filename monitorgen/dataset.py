@@ -10,7 +10,8 @@ finished pose in ``poses/``).
 A pose is labelled by one of two paths, chosen per pose from its record
 (:func:`monitorgen.formats.manifest.pose_free_classes`): with its placed objects' poses
 (:func:`monitorgen.mask.pipeline.mask_pose`), or, where its object records name only their class (or it lists
-only the classes present, or the run gives them: ``--classes``), from the objects' own outlines
+only the classes present, or the run gives them: ``--classes`` or the manifest's ``classes_present``), from the
+objects' own outlines
 (:func:`monitorgen.mask.poseless.mask_pose_without_poses`). The record of a pose labelled from its outlines
 says so (``labelled_by: "outlines"``, the ``classes`` it was given, and ``ends``: which of the outline's cues
 decided the end of each box whose class has a part at one end, or ``"none"``); a placed pose's record is as
@@ -42,8 +43,7 @@ from .formats import dataset as D
 from .formats.dataset import FORMAT, VERSION, PoseSkipped, read_dataset, split_poses  # noqa: F401  (re-exported)
 from .formats.dataset import read_frame, read_frames, write_pose_images
 from .formats.manifest import pose_index as capture_index, pose_problem, read_manifest  # noqa: F401
-from .formats.manifest import class_names_problem, manifest_taxonomy, objects_problem, pose_free_classes
-from .formats.manifest import too_many_instances
+from .formats.manifest import manifest_taxonomy, objects_problem, pose_free_classes, run_classes, too_many_instances
 from .io import atomic_write_bytes, encode_image, read_json, write_json
 from .mask.config import MaskConfig
 from .mask.pipeline import Camera, PlacedObject, PoseMasks, mask_pose
@@ -69,7 +69,8 @@ class DatasetConfig:
     same poses, split and files otherwise), to measure what the automatic labels cost a trained network."""
     classes: tuple[str, ...] = ()
     """``--classes``: the classes present in every pose whose record names none (no object records and no
-    ``classes`` list), e.g. a rig's capture of one class; such poses are labelled from their outlines."""
+    ``classes`` list), e.g. a rig's capture of one class; such poses are labelled from their outlines. Empty:
+    the manifest's ``classes_present``, if any (:func:`monitorgen.formats.manifest.run_classes`)."""
 
     def __post_init__(self) -> None:
         if self.labels not in ("auto", "simulator"):
@@ -219,11 +220,8 @@ def build_dataset(config: DatasetConfig, progress: bool = True) -> MaskReport:
     taxonomy = manifest_taxonomy(manifest, str(capture / "manifest.json"))
     # The part spec names classes and parts of the capture's object set; a mistake is one line, nothing written.
     config = replace(config, mask=replace(config.mask, parts=check_spec(config.mask.parts, taxonomy)))
-    if config.classes:
-        why = class_names_problem(list(config.classes), taxonomy)
-        if why:
-            raise MonitorgenError(f"--classes {why} (the capture's object set)")
-        config = replace(config, classes=tuple(sorted(set(config.classes))))
+    # The classes of the poses that name none: --classes, else the manifest's classes_present.
+    config = replace(config, classes=run_classes(manifest, config.classes, taxonomy, str(capture / "manifest.json")))
     # What is in each pose (placed objects, or classes) is checked for every pose before anything is written.
     crowded = next((why for why in map(too_many_instances, manifest["poses"]) if why), None)
     unusable = crowded or objects_problem(manifest["poses"], taxonomy, config.classes)

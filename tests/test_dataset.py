@@ -246,6 +246,31 @@ def test_a_pose_listing_only_its_classes_and_the_classes_option(tiny_capture, co
         assert rec["labelled_by"] == "outlines" and rec["classes"] == classes and rec["instances"]
 
 
+def test_the_manifests_classes_present_name_the_classes_of_poses_that_name_none(tiny_capture, copy_capture,
+                                                                                 tmp_path):
+    cap = copy_capture(tiny_capture)
+    named = {}
+    _edit_objects(cap, lambda pose: named.update({pose["id"]: sorted({o["class"] for o in pose.pop("objects")})}))
+    everything = sorted(set().union(*named.values()))
+    manifest = read_json(cap / "manifest.json")
+    write_json(cap / "manifest.json", manifest | {"classes_present": everything})
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds"), "--no-quality"])
+    assert result.exit_code == 0, result.output
+    for pid in named:
+        rec = read_json(tmp_path / "ds" / "poses" / f"{pid}.json")
+        assert rec["labelled_by"] == "outlines" and rec["classes"] == everything and rec["instances"]
+    # --classes wins over the manifest's list; a name outside the object set is one line, nothing written
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds2"), "--no-quality",
+                                       "--classes", "bottle"])
+    assert result.exit_code == 0, result.output
+    assert read_json(tmp_path / "ds2" / "poses" / f"{next(iter(named))}.json")["classes"] == ["bottle"]
+    write_json(cap / "manifest.json", manifest | {"classes_present": ["bottle", "teapot"]})
+    result = CliRunner().invoke(main, ["mask", str(cap), "--out", str(tmp_path / "ds3")])
+    last = result.output.strip().splitlines()[-1]
+    assert result.exit_code == 2 and "'classes_present' names 'teapot'" in last and "manifest.json" in last
+    assert not (tmp_path / "ds3").exists()
+
+
 @pytest.mark.parametrize("fault, said", [
     ("no_class", "names no class"),
     ("class_and_id_disagree", "disagree"),

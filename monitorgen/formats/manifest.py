@@ -13,6 +13,9 @@ for readers of version 1), ``taxonomy`` (:meth:`monitorgen.taxonomy.Taxonomy.to_
 classes and parts, whose ids the label PNGs store), ``object_set`` (the object-set file's ``name``, ``file``
 and ``sha256``), then ``shard`` for a ``--shard i/N`` capture, then ``poses``.
 A manifest without ``taxonomy`` (written before it travelled with the data) reads as the default taxonomy.
+A capture written by another tool may add ``classes_present``: the class names present in every pose whose
+record names none (a rig's capture of one class), as ``monitorgen mask --classes`` gives them
+(:func:`run_classes`; the option wins).
 
 Owns the format only: the capture job (:mod:`monitorgen.capture`) renders and calls these; the mask, quality,
 merge and label-depth jobs read through them. Ground floor: imports only labels, io, errors and taxonomy.
@@ -269,6 +272,23 @@ def _objects_problem(pose: dict, where: str, tax: Taxonomy, classes: tuple[str, 
         if name is not None and "classes" in pose and name not in pose["classes"]:
             return f"{where}: object #{j} is a {name}, which the pose's 'classes' {pose['classes']} lacks"
     return None
+
+
+def run_classes(manifest: Mapping[str, Any], given: tuple[str, ...] = (), taxonomy: Taxonomy | None = None,
+                where: str = MANIFEST) -> tuple[str, ...]:
+    """The classes present in every pose whose record names none, sorted: ``given`` (``--classes``), else the
+    manifest's ``classes_present``, else none; a name outside the taxonomy's things is one line."""
+    if given:
+        why = class_names_problem(list(given), taxonomy)
+        if why:
+            raise MonitorgenError(f"--classes {why} (the capture's object set)")
+        return tuple(sorted(set(given)))
+    if "classes_present" not in manifest:
+        return ()
+    why = class_names_problem(manifest["classes_present"], taxonomy)
+    if why:
+        raise MonitorgenError(f"{where}: 'classes_present' {why}")
+    return tuple(sorted(set(manifest["classes_present"])))
 
 
 def objects_problem(poses: Any, taxonomy: Taxonomy | None = None, classes: tuple[str, ...] = ()) -> str | None:

@@ -2,8 +2,9 @@
 
 Owns :func:`outline_objects` (a pose's objects as :class:`~monitorgen.mask.pipeline.PlacedObject`
 boxes found from the blue/black pair alone, and which cue decided each box's end: :class:`EndCue`) and
-:func:`label_without_poses` (the pipeline run on them; :func:`mask_pose_without_poses` its masks alone). Must not read files or ground truth: its inputs are the two frames, the camera (a real rig knows its
-camera from the arm's kinematics), the classes present and the config.
+:func:`label_without_poses` (the pipeline run on them; :func:`mask_pose_without_poses` its masks alone).
+Must not read files or ground truth: its inputs are the two frames, the camera (a real rig knows its camera
+from the arm's kinematics), the classes present and the config.
 
 A real rig does not measure where a person laid each bag. The placed-pose path (:func:`pipeline.mask_pose`)
 uses the placed boxes for four things: which region is which instance, its class, touching objects' split,
