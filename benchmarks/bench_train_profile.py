@@ -38,6 +38,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 from model.data import TrainSet, collate
 from model.efficientpps import EfficientPPS
 from model.engine.optim import build_optimizer
+from model.heads.roi_align import BACKWARDS, MultiScaleRoIAlign
 from model.export import checkpoint
 from model.losses import PartLoss
 from model.synthetic import synthetic_scene
@@ -130,10 +131,11 @@ def batch_from(config: TrainConfig, dataset: Path | None, seed: int = 0):
     return [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes], None, "synthetic scenes"
 
 
-BENCH_KEYS = {"bench.optimizer": ("loop", "fused"), "bench.legacy": LEGACY_PATHS}
+BENCH_KEYS = {"bench.optimizer": ("loop", "fused"), "bench.legacy": LEGACY_PATHS, "bench.roi_backward": BACKWARDS}
 """Overrides the benchmark itself applies (not config fields): ``bench.optimizer=loop`` steps AdamW tensor by
 tensor and clips without foreach (the engine's former step); ``bench.legacy=NAME[+NAME...]`` runs the step
-on those former paths of :mod:`benchmarks.legacy_step`."""
+on those former paths of :mod:`benchmarks.legacy_step`; ``bench.roi_backward=NAME`` gives the RoI poolings
+that backward of :mod:`model.heads.roi_align`."""
 
 
 def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -160,6 +162,9 @@ class Step:
         self.net = EfficientPPS(config.model, taxonomy=taxonomy).train()
         if weights is not None:
             self.net.load_state_dict(checkpoint.read(weights)["state_dict"])
+        if "bench.roi_backward" in (bench or {}):
+            for pool in (m for m in self.net.modules() if isinstance(m, MultiScaleRoIAlign)):
+                pool.backward = bench["bench.roi_backward"]
         self.net.part_loss = PartLoss(config.part_class_balance, config.part_lovasz_weight)
         self.optimizer = build_optimizer(self.net, config)
         self.foreach = (bench or {}).get("bench.optimizer") != "loop"
