@@ -14,7 +14,7 @@ from monitorgen import labels as L
 from monitorgen.cli import main
 from monitorgen.errors import MonitorgenError
 from monitorgen.io import read_json
-from monitorgen.mask import steps
+from monitorgen.mask.parts import part_regions
 from monitorgen.mask.spec import check_spec, default_spec, load_spec, parse_spec, spec_text
 from monitorgen.taxonomy import default_taxonomy
 
@@ -188,12 +188,12 @@ def test_end_prior_picks_the_region_at_its_end_of_the_box():
     spec = parse_spec(_part('alpha = [0.9, 1.0]\nselect = "most_opaque"\nend = "+x"',
                             '[[classes.transfusion_bag.parts]]\npart = "other"\nrest = true\n'))["transfusion_bag"]
     zone = np.zeros_like(obj)
-    zone[:, 75:] = True  # the box's +x end, as pipeline.end_zone projects it
+    zone[:, 75:] = True  # the box's +x end, as parts.end_zone projects it
     hsv = np.zeros(obj.shape + (3,), np.uint8)
-    part = steps.part_regions(hsv, alpha, obj, spec, IDS, min_area=5, priors={"transfusion_bag_seal": {"zone": zone}})
+    part = part_regions(hsv, alpha, obj, spec, IDS, min_area=5, priors={"transfusion_bag_seal": {"zone": zone}})
     assert (part[15:25, 85:95] == 1).all() and not (part[15:25, 5:15] == 1).any()
     # without the prior the most opaque region anywhere wins
-    part = steps.part_regions(hsv, alpha, obj, spec, IDS, min_area=5)
+    part = part_regions(hsv, alpha, obj, spec, IDS, min_area=5)
     assert (part[14:26, 40:60] == 1).all()
 
 
@@ -202,7 +202,7 @@ def test_outline_priors_touches_and_inside():
     hsv = np.zeros(obj.shape + (3,), np.uint8)
     for outline, where in (("touches", (slice(15, 25), slice(5, 15))), ("inside", (slice(14, 26), slice(40, 60)))):
         spec = parse_spec(_part(f'alpha = [0.9, 1.0]\nselect = "most_opaque"\noutline = "{outline}"'))
-        part = steps.part_regions(hsv, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
+        part = part_regions(hsv, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
         assert (part[where] == 1).all() and (part == 1).sum() == part[where].size
         assert (part[obj & (part != 1)] == 0).all()  # no rest part: the other pixels stay unlabelled
 
@@ -213,10 +213,10 @@ def test_colour_planes_blue_and_black_are_the_frames_not_the_own_colour():
     blue = np.zeros_like(own)
     blue[10:30, 30:70] = (175, 200, 200)  # red in the blue frame only (hue 175)
     spec = parse_spec(_part('colour = { space = "blue", hue = [170, 190], saturation = [100, 255] }'))
-    part = steps.part_regions({"own": own, "blue": blue}, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
+    part = part_regions({"own": own, "blue": blue}, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
     assert (part[10:30, 30:70] == 1).all() and (part == 1).sum() == 20 * 40
     spec = parse_spec(_part('colour = { space = "own", hue = [170, 190], saturation = [100, 255] }'))
-    part = steps.part_regions({"own": own, "blue": blue}, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
+    part = part_regions({"own": own, "blue": blue}, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
     assert not (part == 1).any()
 
 
@@ -231,7 +231,7 @@ def test_frame_edge_counts_as_outline_only_when_the_spec_says_so_or_has_a_key():
     hsv = np.zeros(obj.shape + (3,), np.uint8)
     for flag, claimed in (("", False), ("\nframe_edge_outline = true", True)):
         spec = parse_spec(_part('alpha = [0.9, 1.0]\nselect = "most_opaque"\noutline = "touches"' + flag))
-        part = steps.part_regions(hsv, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
+        part = part_regions(hsv, alpha, obj, spec["transfusion_bag"], IDS, min_area=5)
         assert (part[15:25, 0:8] == 1).all() == claimed
 
 
@@ -241,5 +241,5 @@ def test_end_prior_needs_most_of_the_region_in_its_zone():
     spec = parse_spec(_part('alpha = [0.9, 1.0]\nselect = "most_opaque"\nend = "+x"'))["transfusion_bag"]
     zone = np.zeros_like(obj)
     zone[:, 55:] = True  # a quarter of the middle block, all of the +x block
-    part = steps.part_regions(hsv, alpha, obj, spec, IDS, min_area=5, priors={"transfusion_bag_seal": {"zone": zone}})
+    part = part_regions(hsv, alpha, obj, spec, IDS, min_area=5, priors={"transfusion_bag_seal": {"zone": zone}})
     assert (part[15:25, 85:95] == 1).all() and not (part[14:26, 40:60] == 1).any()

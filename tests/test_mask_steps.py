@@ -10,6 +10,7 @@ from mask_synthetic import Scene, Shape, render
 from monitorgen.mask import steps
 from monitorgen.mask.config import MaskConfig
 from monitorgen.mask.opacity import _masked_median_levels, area_mean, channel_max, masked_median_u8, opacity, own_colour
+from monitorgen.mask.parts import grow_to_half_opacity, part_regions
 from monitorgen.mask.screen import screen_level
 from monitorgen.mask.spec import PartSpec
 
@@ -252,7 +253,7 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     ids = {"transfusion_bag_seal": 1, "transfusion_bag_center": 2, "transfusion_bag_other": 3}
     # An image scale at which the centre's metric foil margin is one pixel.
     scale = 1.0 / ranges[1].grow_mm
-    part = steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5, px_per_mm=scale)
+    part = part_regions(hsv, alpha, obj, ranges, ids, min_area=5, px_per_mm=scale)
     assert (part[seal] == 1).all()
     # The seal grows to its half-opacity line, never beyond its growth budget. (Known limit, see
     # docs/mask.md: film pixels next to the bare rim, within that budget, can pass the line too.)
@@ -264,7 +265,7 @@ def test_part_regions_seal_by_opacity_at_the_outline_then_centre_by_colour_then_
     assert (part[~obj] == 0).all() and (part[obj] > 0).all()
     # Without its blue cap (out of frame) an opaque region is no seal.
     hsv[17:23, 80:88] = (0, 10, 200)
-    assert not (steps.part_regions(hsv, alpha, obj, ranges, ids, min_area=5, px_per_mm=scale) == 1).any()
+    assert not (part_regions(hsv, alpha, obj, ranges, ids, min_area=5, px_per_mm=scale) == 1).any()
 
 
 def test_grow_to_half_opacity_stops_at_the_half_level():
@@ -272,7 +273,7 @@ def test_grow_to_half_opacity_stops_at_the_half_level():
     region[:, 4:] = True
     for edge, joins in ((0.55, True), (0.45, False)):
         alpha = np.array([[0.0, 0.0, 0.0, edge, 1.0, 1.0, 1.0]], np.float32).repeat(7, 0)
-        got = steps.grow_to_half_opacity(region, alpha, np.ones_like(region), 3)
+        got = grow_to_half_opacity(region, alpha, np.ones_like(region), 3)
         assert got[3].tolist() == [False, False, False, joins, True, True, True]
 
 
@@ -283,12 +284,12 @@ def test_grow_to_half_opacity_reaches_the_outline_through_a_blurred_ramp():
     alpha = np.array([[0.0, 0.0, 0.3, 0.6, 0.95, 0.95, 0.95, 0.95]], np.float32).repeat(7, 0)
     obj = alpha > 0.1
     region = alpha >= 0.9
-    got = steps.grow_to_half_opacity(region, alpha, obj, 3)
+    got = grow_to_half_opacity(region, alpha, obj, 3)
     assert got[3].tolist() == [False, False, False, True, True, True, True, True]
     # Far from the outline, an opaque part over a film still stops at its half line against the film.
     film = np.array([[0.4] * 6 + [0.55, 0.75, 1.0, 1.0, 1.0]], np.float32).repeat(9, 0)
     inside = np.ones(film.shape, bool)
-    got = steps.grow_to_half_opacity(film >= 0.9, film, inside, 3)
+    got = grow_to_half_opacity(film >= 0.9, film, inside, 3)
     assert got[4].tolist() == [False] * 7 + [True] * 4
 
 
@@ -298,7 +299,7 @@ def test_part_regions_drops_small_matches_to_the_fallback():
     alpha = np.full((20, 20), 0.2, np.float32)
     alpha[3, 3] = 0.95  # a single noisy pixel is no seal
     ranges = (PartSpec("transfusion_bag_seal", alpha=(0.55, 1.0)), PartSpec("transfusion_bag_other", rest=True))
-    part = steps.part_regions(hsv, alpha, obj, ranges, {"transfusion_bag_seal": 1, "transfusion_bag_other": 3},
+    part = part_regions(hsv, alpha, obj, ranges, {"transfusion_bag_seal": 1, "transfusion_bag_other": 3},
                               min_area=4)
     assert (part == 3).all()
 

@@ -45,11 +45,11 @@ from .candidates import OpacityField, confirm_by_own_light, opacity_candidates, 
 from .config import MaskConfig
 from .edges import refine_edges, reopen_see_through_holes
 from .films import recover_films
-from .instances import Instance, Regions, assign_instances, label_maps, opacity_matte
-from .opacity import opacity, own_colour
-from .placed import FilmFootprint, PlacedObject, pixels_per_mm, placed_footprints
+from .instances import Instance, assign_instances, label_maps, opacity_matte
+from .opacity import opacity
+from .parts import object_parts
+from .placed import FilmFootprint, PlacedObject, placed_footprints
 from .screen import level_seed, screen_level, screen_mask
-from .windows import bounding_window
 
 
 @dataclass
@@ -184,102 +184,4 @@ def outline_objects(candidate: np.ndarray, op: OpacityField, film, cfg: MaskConf
     if op.not_void is not None:
         refined &= op.not_void
     return reopen_see_through_holes(refined, candidate, op.smooth, op.noise, cfg, film)
-
-
-def object_parts(regions: Regions, placed: list[PlacedObject], camera: Camera, blue, black, alpha, alpha_s,
-                 light_level, cfg: MaskConfig, taxonomy: Taxonomy | None = None) -> np.ndarray:
-    """Step 8 on each object's bounding box: its class's part spec (:mod:`.spec`) applied to its colour
-    planes, opacity and placed-object priors. Classes without a spec keep part id 0."""
-    part = np.zeros(regions.shape, np.uint8)
-    owner_map = None
-    tax = taxonomy or default_taxonomy()
-    for k in regions.owners(placed):
-        obj = placed[k]
-        parts = cfg.parts.get(tax.semantic_classes[obj.class_id])
-        if not parts:
-            continue
-        if owner_map is None:
-            owner_map = np.zeros(regions.shape, np.int32)  # owner[0] + 1 = 0 outside the window
-            owner_map[regions.window] = regions.per_region(regions.owner + 1, np.int32)
-        ys, xs = bounding_window(owner_map == k + 1, 4)
-        m = owner_map[ys, xs] == k + 1
-        ppmm = pixels_per_mm(obj, camera)
-        sub = part_labels(_planes(blue, black, alpha, light_level, (ys, xs), parts), alpha_s[ys, xs], m,
-                          parts, cfg, ppmm, part_priors(obj, camera, parts, ppmm, (ys, xs)), tax)
-        part[ys, xs][m] = sub[m]
-    return part
-
-
-def _planes(blue, black, alpha, light_level, crop, parts) -> dict[str, np.ndarray]:
-    """The HSV colour planes of the object's window that its parts read (see :mod:`.spec`): "own" (the
-    object's own colour from the black frame, background removed), "black", "blue" (the frames)."""
-    ys, xs = crop
-    need = set().union(*(p.spaces() for p in parts))
-    out = {}
-    if "own" in need:
-        out["own"] = cv2.cvtColor(own_colour(black[ys, xs], alpha[ys, xs], light_level[ys, xs]),
-                                  cv2.COLOR_RGB2HSV)
-    for name, frame in (("black", black), ("blue", blue)):
-        if name in need:
-            out[name] = cv2.cvtColor(np.ascontiguousarray(frame[ys, xs]), cv2.COLOR_RGB2HSV)
-    return out
-
-
-def anchor_disc(obj: PlacedObject, camera: Camera, point_m, radius_px: float, crop) -> np.ndarray:
-    """Bool mask (of the ``crop`` window) of a disc around an object-frame point, projected."""
-    uv, front = camera.project((obj.rotation @ np.asarray(point_m, float) + obj.position)[None])
-    ys, xs = crop
-    out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
-    if front[0]:
-        centre = (int(round(uv[0, 0] - xs.start)), int(round(uv[0, 1] - ys.start)))
-        cv2.circle(out, centre, max(1, int(round(radius_px))), 1, -1)
-    return out.astype(bool)
-
-
-def end_zone(obj: PlacedObject, camera: Camera, end: str, fraction: float, crop) -> np.ndarray:
-    """Bool mask (of the ``crop`` window) of one end of the placed object's box: the last ``fraction`` of
-    its length along its own ``end`` axis ("+x", "-x", "+y", "-y"), full width and height, projected."""
-    axis = "xy".index(end[1])
-    sign = 1.0 if end[0] == "+" else -1.0
-    h = np.asarray(obj.half_extent, float)
-    lo, hi = sign * h[axis], sign * h[axis] * (1.0 - 2.0 * fraction)
-    corners = []
-    for a in (lo, hi):
-        for b in (-h[1 - axis], h[1 - axis]):
-            for z in (0.0, 2.0 * h[2]):
-                p = [0.0, 0.0, z]
-                p[axis], p[1 - axis] = a, b
-                corners.append(p)
-    uv, front = camera.project(np.asarray(corners) @ obj.rotation.T + obj.position)
-    ys, xs = crop
-    out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
-    if front.sum() >= 3:
-        pts = np.rint(uv[front] - np.array([xs.start, ys.start])).astype(np.int32)
-        cv2.fillConvexPoly(out, cv2.convexHull(pts), 1)
-    return out.astype(bool)
-
-
-def part_priors(obj: PlacedObject, camera: Camera, parts, px_per_mm: float, crop) -> dict:
-    """Per part name, the masks of its placed-object priors on the ``crop`` window: "near" (the disc of
-    its ``near`` point) and "zone" (its ``end`` of the box). Parts without such priors are absent."""
-    out = {}
-    for p in parts:
-        priors = {}
-        if p.near is not None:
-            priors["near"] = anchor_disc(obj, camera, p.near.point_m, p.near.radius_mm * px_per_mm, crop)
-        if p.end is not None:
-            priors["zone"] = end_zone(obj, camera, p.end, p.end_fraction, crop)
-        if priors:
-            out[p.part] = priors
-    return out
-
-
-def part_labels(planes, alpha: np.ndarray, mask: np.ndarray, parts, cfg: MaskConfig,
-                px_per_mm: float = 0.0, priors: dict | None = None, taxonomy: Taxonomy | None = None) -> np.ndarray:
-    """Step 8 for one object: part ids inside ``mask`` (see :func:`monitorgen.mask.steps.part_regions`), the
-    global ids of ``taxonomy`` (default: the project's own)."""
-    part_classes = (taxonomy or default_taxonomy()).part_classes
-    ids = {p.part: part_classes.index(p.part) for p in parts}
-    return steps.part_regions(planes, alpha, mask, parts, ids, cfg.min_part_area, cfg.part_close_kernel,
-                              px_per_mm, priors)
 
