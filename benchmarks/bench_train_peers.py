@@ -1,9 +1,11 @@
 """A training step of EfficientPPS against its peers' on the same batch, in one process (``python -m benchmarks train_peers``).
 
 Each candidate's step is forward + its own loss + backward + an AdamW step on one fixed batch: ``make train``'s
-(configs/default.toml: 4 images at 320 x 320, 2 threads), real augmented items of ``out/train/dataset`` when it
-exists, synthetic scenes (model.synthetic) otherwise, every peer given the same images and instances in its own
-target format:
+(configs/default.toml: 4 images, 2 threads; make train captures them at 480 x 480 and the network's
+``input_size`` is 480), real augmented items of ``out/train/dataset`` when it exists, synthetic scenes
+(model.synthetic, at ``input_size``) otherwise, every peer given the same images and instances in its own target
+format. The peers train at the images' own size (``square_side``), EfficientPPS scales the longer side to its
+``input_size``: on a dataset captured at another size (an earlier default's 320 px) the two differ.
 
 * ``efficientpps``: the engine's optimiser step (:class:`benchmarks.bench_train_profile.Step`: the network's losses,
   gradient clipping at the config's norm, the config's AdamW);
