@@ -1,28 +1,32 @@
 """The mask pipeline of one pose: a blue/black pair and what the robot placed -> labels and opacity matte.
 
-Owns :func:`mask_pose` (chains the steps of :mod:`monitorgen.mask.steps`), the placed-object footprints
-(projected with the pose's camera) and the instance/class assignment. Must not read files, the manifest
-as a whole, or any ground truth: its inputs are two frames, the camera and the placed-object list.
+Owns :func:`mask_pose`, the paper's 8 steps (section 2.2.2, variant B) chained in their order, one call each,
+and :class:`PoseMasks`, what it returns. The work is in the step modules; this one only decides the order.
+Must not read files, the manifest as a whole, or any ground truth: its inputs are two frames, the camera
+and the placed-object list.
 
-Per pose (paper section 2.2.2, variant B, steps 1..8; the details are in docs/mask.md):
+Per pose, in the order they run (step 3's fill and step 4's regions come after the black frame's test of
+steps 5-6; the details are in docs/mask.md):
 
-1. close each channel of the blue frame (and of the black frame, step 6);
+- where the robot placed each object: its box projected with the pose's camera, dilated
+  (:mod:`.placed`);
+1. close each channel of the blue frame and the black frame (:mod:`.steps`);
 2. quantise the blue frame's colours (at 1/``screen_scale`` resolution); 3. the clusters in the screen's
-   HSV range whose pair difference agrees are screen; the screen's own blue-minus-black level, fitted on
-   them and grown into glare, gives the opacity ``alpha`` of every pixel; object candidates = opacity above
-   a noise-adaptive threshold; their outer contours are filled (holes closed, except see-through holes
-   such as a hanging lug's, where the screen shows with no opacity). A clear film that the level's growth
-   took for screen under glare is found by its rim at its placed footprint's edge and recovered
-   (:func:`.films.recover_films`);
-4. the object masks, one per separate region;
-5. the blue frame's non-screen pixels applied to the black frame; 6. there, after the closing, the HSV
-   value (channel maximum) of the object's own light above the screen's light (black level, glare)
-   confirms a faint region. The black frame is not quantised: its only use is this value test;
-7. the outline contours, refined to the half-opacity line (anti-aliased and blurred edges);
-8. parts, inside each object, by the class's colour/opacity ranges (the seal as the most opaque part).
-
-Instances are the separate regions; each takes the class of the placed object whose projected footprint
-it overlaps most (regions that overlap no footprint are dropped, regions of one object merged).
+   HSV range whose pair difference agrees are screen (:mod:`.screen`); the screen's own blue-minus-black
+   level, fitted on them and grown into glare, gives the opacity ``alpha`` of every pixel
+   (:mod:`.opacity`); a clear film that the level's growth took for screen under glare is found by its rim
+   at its placed footprint's edge (:mod:`.films`);
+4. object candidates: opacity above a noise-adaptive threshold, off the void (:mod:`.candidates`);
+5. the blue frame's non-screen pixels applied to the black frame; 6. there the HSV value (channel maximum)
+   of the object's own light above the screen's light confirms a faint region, and faint regions darker
+   than the screen's light are cast shadows (:mod:`.shadows`). The black frame is not quantised: its only
+   use is this value test;
+3, 7. the candidates' outer contours filled (holes closed), the outlines moved to the half-opacity line
+   (anti-aliased and blurred edges), see-through holes such as a hanging lug's opened again
+   (:mod:`.edges`);
+4. the object masks, one per separate region, each with the class and instance of the placed object whose
+   footprint it overlaps most, touching objects split between their boxes (:mod:`.instances`);
+8. parts, inside each object, by its class's part spec (:mod:`.parts`).
 
 Speed (docs/mask.md, "Speed"): the hot paths use OpenCV on 8-bit and float32 planes, and the first call of
 :func:`mask_pose` asks glibc to keep freed heap between poses (:func:`retain_freed_memory`: a process-wide
@@ -31,6 +35,8 @@ allocator setting that changes no result).
 
 from __future__ import annotations
 
+import ctypes
+import platform
 from dataclasses import dataclass, field
 
 import cv2
@@ -60,82 +66,6 @@ class PoseMasks:
     alpha: np.ndarray
     instances: list[Instance] = field(default_factory=list)
     dropped_regions: int = 0
-
-
-def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator,
-                       films: list[FilmFootprint] | None = None):
-    """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background,
-    film: the cores of the films recovered under glare, or None).
-
-    ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
-    ``background`` is it grown into the glare by the level fit (see :func:`.screen.screen_level`).
-    ``films``: the footprints of the placed objects of a film class; where the growth
-    took a clear film for screen, the film is recovered (see :func:`.films.recover_films`).
-    """
-    # Step 1: closing of each channel of both frames.
-    blue_c = steps.close_channels(blue, config.close_kernel)
-    black_c = steps.close_channels(black, config.close_kernel)
-    # Of the black frame only the blue channel is needed here (the pair difference).
-    black_b = cv2.extractChannel(black_c, 2)
-    # Steps 2-3: colour quantisation and HSV segmentation of the screen.
-    screen_q, screen = screen_mask(blue_c, black_b, config, rng)
-    if config.opacity_screen != "estimated":
-        return blue_c, black_c, screen, opacity(blue, black, 255.0), screen, None
-    # The screen's own level, fitted on the screen and grown into the glare; the opacity against it.
-    seed, clipped = level_seed(screen_q, screen, blue_c, black_b, config)
-    d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
-    level, background = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
-                                     iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                     return_background=True, difference=d_c, clipped=clipped)
-    alpha = opacity(blue, black, level)
-    film = None  # the cores of the films found under glare
-    if films:
-        film = recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
-                             d_c, clipped)
-    return blue_c, black_c, screen, alpha, background, film
-
-
-_SCALED: dict = {}
-_HEAP_RETAINED: list[bool] = []
-
-
-def retain_freed_memory(pad_bytes: int = 64 << 20) -> bool:
-    """Ask glibc's allocator to keep up to ``pad_bytes`` of freed heap instead of returning it to the
-    operating system (``mallopt(M_TOP_PAD)``, what ``MALLOC_TOP_PAD_`` sets). Idempotent; False where the
-    C library is not glibc.
-
-    Why: one pose allocates and frees some 20 MB of short-lived full-frame arrays. With glibc's default
-    trimming those pages go back to the kernel after each pose and come back as page faults on the next
-    (measured: about 4 ms of a 20 ms pose at 480 x 480). Keeping them costs at most ``pad_bytes`` of
-    resident memory. It changes no result, only where freed memory waits.
-    """
-    if _HEAP_RETAINED:
-        return _HEAP_RETAINED[0]
-    ok = False
-    try:
-        import ctypes
-        import platform
-
-        if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
-            libc = ctypes.CDLL("libc.so.6")
-            m_top_pad = -2  # <malloc.h>
-            ok = bool(libc.mallopt(m_top_pad, int(pad_bytes)))
-    except (OSError, AttributeError, ValueError):
-        ok = False
-    _HEAP_RETAINED.append(ok)
-    return ok
-
-
-def _scaled(config: MaskConfig, h: int, w: int) -> MaskConfig:
-    """``config.scaled(h, w)``, remembered for the last few configs (it is pure, and rebuilding the
-    nested dataclasses costs a few tenths of a millisecond per pose)."""
-    key = (id(config), h, w)
-    hit = _SCALED.get(key)
-    if hit is None or hit[0] is not config:
-        if len(_SCALED) > 16:
-            _SCALED.clear()
-        hit = _SCALED[key] = (config, config.scaled(h, w))
-    return hit[1]
 
 
 def mask_pose(
@@ -176,6 +106,39 @@ def mask_pose(
                      regions.instances(placed), regions.dropped)
 
 
+def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, rng: np.random.Generator,
+                       films: list[FilmFootprint] | None = None):
+    """Steps 1-3 on the blue frame and the pair: (closed blue, closed black, screen mask, alpha, background,
+    film: the cores of the films recovered under glare, or None).
+
+    ``screen`` is the paper's HSV segmentation of the quantised blue frame (saturated blue clusters);
+    ``background`` is it grown into the glare by the level fit (see :func:`.screen.screen_level`).
+    ``films``: the footprints of the placed objects of a film class; where the growth
+    took a clear film for screen, the film is recovered (see :func:`.films.recover_films`).
+    """
+    # Step 1: closing of each channel of both frames.
+    blue_c = steps.close_channels(blue, config.close_kernel)
+    black_c = steps.close_channels(black, config.close_kernel)
+    # Of the black frame only the blue channel is needed here (the pair difference).
+    black_b = cv2.extractChannel(black_c, 2)
+    # Steps 2-3: colour quantisation and HSV segmentation of the screen.
+    screen_q, screen = screen_mask(blue_c, black_b, config, rng)
+    if config.opacity_screen != "estimated":
+        return blue_c, black_c, screen, opacity(blue, black, 255.0), screen, None
+    # The screen's own level, fitted on the screen and grown into the glare; the opacity against it.
+    seed, clipped = level_seed(screen_q, screen, blue_c, black_b, config)
+    d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
+    level, background = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
+                                     iterations=config.opacity_iterations, reject=config.opacity_reject,
+                                     return_background=True, difference=d_c, clipped=clipped)
+    alpha = opacity(blue, black, level)
+    film = None  # the cores of the films found under glare
+    if films:
+        film = recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config,
+                             d_c, clipped)
+    return blue_c, black_c, screen, alpha, background, film
+
+
 def outline_objects(candidate: np.ndarray, op: OpacityField, film, cfg: MaskConfig) -> np.ndarray:
     """Step 3's outer contours filled (holes closed), step 7's outlines moved to the half-opacity line,
     then see-through holes (a lug's) opened again."""
@@ -185,3 +148,42 @@ def outline_objects(candidate: np.ndarray, op: OpacityField, film, cfg: MaskConf
         refined &= op.not_void
     return reopen_see_through_holes(refined, candidate, op.smooth, op.noise, cfg, film)
 
+
+_SCALED: dict = {}
+_HEAP_RETAINED: list[bool] = []
+
+
+def _scaled(config: MaskConfig, h: int, w: int) -> MaskConfig:
+    """``config.scaled(h, w)``, remembered for the last few configs (it is pure, and rebuilding the
+    nested dataclasses costs a few tenths of a millisecond per pose)."""
+    key = (id(config), h, w)
+    hit = _SCALED.get(key)
+    if hit is None or hit[0] is not config:
+        if len(_SCALED) > 16:
+            _SCALED.clear()
+        hit = _SCALED[key] = (config, config.scaled(h, w))
+    return hit[1]
+
+
+def retain_freed_memory(pad_bytes: int = 64 << 20) -> bool:
+    """Ask glibc's allocator to keep up to ``pad_bytes`` of freed heap instead of returning it to the
+    operating system (``mallopt(M_TOP_PAD)``, what ``MALLOC_TOP_PAD_`` sets). Idempotent; False where the
+    C library is not glibc.
+
+    Why: one pose allocates and frees some 20 MB of short-lived full-frame arrays. With glibc's default
+    trimming those pages go back to the kernel after each pose and come back as page faults on the next
+    (measured: about 4 ms of a 20 ms pose at 480 x 480). Keeping them costs at most ``pad_bytes`` of
+    resident memory. It changes no result, only where freed memory waits.
+    """
+    if _HEAP_RETAINED:
+        return _HEAP_RETAINED[0]
+    ok = False
+    try:
+        if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+            libc = ctypes.CDLL("libc.so.6")
+            m_top_pad = -2  # <malloc.h>
+            ok = bool(libc.mallopt(m_top_pad, int(pad_bytes)))
+    except (OSError, AttributeError, ValueError):
+        ok = False
+    _HEAP_RETAINED.append(ok)
+    return ok
