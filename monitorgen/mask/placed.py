@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from .. import labels as L
-from ..geometry import Camera, unit_quat_matrix
+from ..geometry import MIN_DEPTH, Camera, transform, unit_quat_matrix
 from .config import MaskConfig
 
 
@@ -131,5 +131,5 @@ def placed_footprints(placed: list[PlacedObject], camera: Camera, cfg: MaskConfi
 
 def pixels_per_mm(obj: PlacedObject, camera: Camera) -> float:
     """Image scale at the object: focal length (px) over its depth in the camera (mm)."""
-    p = camera.camera_T_world @ np.append(obj.position, 1.0)
-    return float(camera.K[0, 0] / (1000.0 * p[2])) if p[2] > 1e-6 else 0.0
+    z = transform(obj.position[None], camera.camera_T_world)[0, 2]
+    return float(camera.K[0, 0] / (1000.0 * z)) if z > MIN_DEPTH else 0.0

@@ -4,7 +4,8 @@ Owns :class:`PartSpec` (one part's cues and priors), :class:`PartSpecs` (every c
 file's name and sha256), :func:`load_spec` / :func:`parse_spec` (reading and checking a spec file:
 every mistake a user can make is one :class:`~monitorgen.errors.MonitorgenError` line) and
 :func:`default_spec` (``monitorgen/mask/specs/default.toml``, the project's own objects). Must not touch
-images, the capture or the ground truth: a spec is plain data that :mod:`monitorgen.mask.parts` applies. The file format is documented in docs/mask.md ("Part specs").
+images, the capture or the ground truth: a spec is plain data that :mod:`monitorgen.mask.parts` applies.
+The file format is documented in docs/mask.md ("Part specs").
 
 A part is claimed from an object's pixels by (the paper's step 8):
 
