@@ -1,6 +1,6 @@
-"""Byte-identity check of the generators: the sha256 of every file that tiny runs of ``monitorgen testsets``
-and ``monitorgen capture`` write, and of the contact sheets of every texture family and surface kind, made by
-one source tree and compared with another's.
+"""Byte-identity check of the generators: the sha256 of every file that tiny runs of ``monitorgen testsets``,
+``monitorgen capture`` and ``monitorgen mask`` (on that capture) write, and of the contact sheets of every
+texture family and surface kind, made by one source tree and compared with another's.
 
 A refactoring that moves code must leave these bytes unchanged. Each run is small (a few seconds of CPU, run
 with ``nice -n 19`` and one thread)::
@@ -18,6 +18,7 @@ import argparse
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -31,9 +32,11 @@ JOBS: dict[str, list[str]] = {
     "capture": ["monitorgen.cli", "capture", "--poses", "2", "--textures", "2", "--size", "96", "--seed", "0"],
     "textures": ["monitorgen.textures", "--size", "200", "--per-family", "2", "--seed", "0"],
     "surfaces": ["monitorgen.scene.surfaces", "--size", "200", "--seed", "0"],
+    "mask": ["monitorgen.cli", "mask", "{capture}", "--seed", "0"],
 }
 """The tiny runs: name -> ``python -m`` module and its arguments; ``--out`` is added (the run's folder for the
-CLI's jobs, a ``sheet.png`` in it for a contact sheet)."""
+CLI's jobs, a ``sheet.png`` in it for a contact sheet). ``{capture}`` stands for the folder the ``capture``
+job wrote (run before it): ``mask`` labels that capture."""
 
 
 def tree_digests(folder: Path) -> dict[str, str]:
@@ -54,6 +57,7 @@ def run_digests(code: Path, work: Path) -> dict[str, dict[str, str]]:
         folder = work / name
         target = folder if module == "monitorgen.cli" else folder / "sheet.png"
         target.parent.mkdir(parents=True, exist_ok=True)
+        args = [str(work / "capture") if a == "{capture}" else a for a in args]
         cmd = ["nice", "-n", "19", sys.executable, "-c", script, str(code), module, *args, "--out", str(target)]
         done = subprocess.run(cmd, env=env, cwd=code, capture_output=True, text=True)
         if done.returncode != 0:
@@ -84,8 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="write the digests (after, and before when given) here")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="digests_") as tmp:
-        after = run_digests(args.after.resolve(), Path(tmp) / "after")
-        before = run_digests(args.before.resolve(), Path(tmp) / "before") if args.before else None
+        # Both trees write into the same folder, one after the other: a path a file records (a dataset's
+        # capture) is then the same.
+        work = Path(tmp) / "run"
+        after = run_digests(args.after.resolve(), work)
+        shutil.rmtree(work)
+        before = run_digests(args.before.resolve(), work) if args.before else None
     if args.json:
         args.json.write_text(json.dumps({"after": after, "before": before}, indent=1) + "\n")
     files = sum(len(v) for v in after.values())
