@@ -99,8 +99,15 @@ def test_a_seal_split_between_both_ends_and_a_weak_instance_are_not_trusted(cell
     assert all(c.cues.end_share > 0.95 and not c.cues.trusted and c.cues.doubtful for c in weak if c.cues is not None)
 
 
-def test_a_mask_spanning_both_bags_is_rejected_with_its_reason(cell):
+def test_a_mask_spanning_a_bag_and_its_neighbour_is_cut_back_to_the_bag(cell):
+    """The bag's instance bled onto the pouch beyond its lug end: one mask 30 cm long, longer than any design.
+    Without the cut it is rejected with that reason; with it (the default) the design's rectangle laid from its
+    seal keeps the bag, whose grasp point lands on its lug; a cut bag is never whole (a second look is due), so
+    the intact bag beside it still ranks first."""
+    from dataclasses import replace
+
     from monitorgen.grasp import confidence as C
+    from monitorgen.grasp.cut import CutConfig
     from monitorgen.labels import LabelMap
 
     scene, runner, view = cell
@@ -108,15 +115,27 @@ def test_a_mask_spanning_both_bags_is_rejected_with_its_reason(cell):
     pouch, bag_b = 1, 2  # the ground truth's instance ids are the object indices + 1
     assert (truth.semantic[truth.instance == bag_b] == scene.target_class_id).all()
     assert not (truth.semantic[truth.instance == pouch] == scene.target_class_id).any()
-    # the bag's instance bled onto the pouch beyond its lug end: one mask 30 cm long with the seal at one end
     merged = LabelMap(np.where(truth.instance == pouch, scene.target_class_id, truth.semantic).astype(np.uint8),
                       np.where(truth.instance == pouch, bag_b, truth.instance).astype(np.uint8), truth.part)
-    cands = {c.target.instance: c for c in runner._candidates(view, merged, np.random.default_rng(1))}
+    cfg = runner.cfg
+    try:
+        runner.cfg = replace(cfg, cut=CutConfig(enabled=False))
+        cands = {c.target.instance: c for c in runner._candidates(view, merged, np.random.default_rng(1))}
+    finally:
+        runner.cfg = cfg
     bled, other = cands[bag_b], cands[3]
     assert bled.cues is not None and bled.cues.length > 0.25 and bled.result.reason == C.LONGER, bled.cues
     assert bled.cues.doubtful and bled.pinch is None and bled.cues.end_share > 0.95
     assert other.cues.trusted and not other.cues.doubtful  # design A beside it is untouched
     assert list(cands.values())[0] is other  # ranked first
+    ordered = runner._candidates(view, merged, np.random.default_rng(1))
+    cut = next(c for c in ordered if c.target.instance == bag_b)
+    lug = scene.lug_position(runner.data, scene.bags[0])
+    assert cut.cut is not None and cut.cut.dropped > 0.3 and cut.cues.rejected is None, (cut.cut, cut.cues)
+    assert abs(cut.cues.length - 0.1675) < 0.015 and cut.cues.doubtful and not cut.cues.whole
+    assert np.linalg.norm(cut.point[:2] - lug[:2]) < 0.006, 1000 * np.linalg.norm(cut.point[:2] - lug[:2])
+    assert not (cut.target.mask & (truth.instance == pouch)).any()
+    assert ordered[0].target.instance == 3
 
 
 def test_a_tiny_network_gives_scores_of_its_instances_and_part_probabilities(cell, tmp_path):

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from . import confidence as C
+from . import cut as X
 from . import fit as F
 from . import grasp_point as G
 from . import lug as L
@@ -46,6 +47,8 @@ class Candidate:
     """The mask's centroid on the table (its pixels' rays at 5 mm), m."""
     lug: L.Lug | None = None
     """The lug as the depth shows it (:mod:`.lug`), where found."""
+    cut: X.Cut | None = None
+    """Where the mask bled onto a neighbour: its cut back to one bag (:mod:`.cut`); ``target`` is then the cut one."""
 
     @property
     def fits(self) -> bool:
@@ -77,23 +80,46 @@ class Candidate:
         return out
 
 
-def _outline(bag_px: np.ndarray, seal_px: np.ndarray, view: View, height: float, cfg: TrialConfig
-             ) -> G.GraspPoint | G.NoGrasp:
+def _outline(bag_px: np.ndarray, seal_px: np.ndarray, view: View, height: float, cfg: TrialConfig,
+             seal_mass: np.ndarray | None = None) -> G.GraspPoint | G.NoGrasp:
     """The mask's grasp geometry (:mod:`.grasp_point`) with its pixels' rays cut at ``height`` (the bag's own
-    depth is not used for its outline: the sensor mostly sees through it)."""
+    depth is not used for its outline: the sensor mostly sees through it); ``seal_mass``: the seal probability of
+    each bag pixel (the seal's end from its mass at each end)."""
     K, T = view.K, view.world_T_camera
     bag_w = ray_to_height(bag_px, K, T, height)
     seal_w = ray_to_height(seal_px, K, T, height) if len(seal_px) else np.zeros((0, 3))
-    return G.grasp_from_points(bag_w[:, :2], seal_w[:, :2], cfg.inset, lug_length=cfg.lug_length)
+    return G.grasp_from_points(bag_w[:, :2], seal_w[:, :2], cfg.inset, lug_length=cfg.lug_length,
+                               seal_mass=seal_mass)
+
+
+def cut_target(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, ...], seal_p: np.ndarray,
+               designs: tuple[tuple[float, float], ...], cfg: TrialConfig, rng: np.random.Generator
+               ) -> tuple[object, X.Cut | None]:
+    """The target cut back to one bag of a known design where its mask bleeds onto a neighbour (:mod:`.cut`:
+    the mask's rays at the lug's mid-height over the support plane, the seal probability ``seal_p`` image):
+    (a target with the cut mask and the anchor blob's seal, the cut), or (``target``, None) where no cut is due."""
+    K, T = view.K, view.world_T_camera
+    plane = support_plane(target.mask, labels, depth, K, T, stuff_ids, rng)
+    height = float(plane[2]) + cfg.lug.thickness / 2
+    rows, cols = np.nonzero(target.mask)
+    xy = ray_to_height(np.stack([cols, rows], axis=1).astype(float), K, T, height)[:, :2]
+    cut = X.cut_to_design(xy, np.stack([rows, cols], axis=1), target.part, seal_p[rows, cols],
+                          lambda px: ray_to_height(px, K, T, height)[:, :2], designs, cfg.cut)
+    if cut is None:
+        return target, None
+    mask = np.zeros_like(target.mask)
+    mask[rows[cut.keep], cols[cut.keep]] = True
+    return type(target)(target.instance, mask, cut.seal & mask), cut
 
 
 def locate(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, ...], cfg: TrialConfig,
-           clearance: float, rng: np.random.Generator
+           clearance: float, rng: np.random.Generator, seal_p: np.ndarray | None = None
            ) -> tuple[G.GraspPoint | G.NoGrasp, np.ndarray | None, L.Lug | None]:
     """A target's grasp point, its 3-D pinch point (the fingertips' point) and its lug from the depth.
 
     The support plane (:func:`.perceive.support_plane`); the mask's outline on the horizontal plane at the
-    lug's mid-height over it gives the bag's axis, its seal's end and a first guess (:mod:`.grasp_point`); the
+    lug's mid-height over it gives the bag's axis, its seal's end (from the seal probability ``seal_p``'s mass
+    at each end where given) and a first guess (:mod:`.grasp_point`); the
     lug itself is then found in 3-D on its own pixels (:func:`.lug.locate_lug`: its top plane from their
     returns, its outline on that plane from their rays): the grasp point is the lug's centre line ``inset``
     inside its far end, the fingertips at its underside there plus ``clearance``, the fingers closing along the
@@ -103,15 +129,16 @@ def locate(target, labels, view: View, depth: np.ndarray, stuff_ids: tuple[int, 
     K, T = view.K, view.world_T_camera
     plane = support_plane(target.mask, labels, depth, K, T, stuff_ids, rng)
     bag_px, seal_px = G.mask_points(target.mask), G.mask_points(target.part)
+    mass = None if seal_p is None else seal_p[bag_px[:, 1].astype(int), bag_px[:, 0].astype(int)]
     height = float(plane[2]) + cfg.lug.thickness / 2
-    result = _outline(bag_px, seal_px, view, height, cfg)
+    result = _outline(bag_px, seal_px, view, height, cfg, mass)
     if not isinstance(result, G.GraspPoint):
         return result, None, None
     lug = L.locate_lug(bag_px, depth, K, T, plane, result.point, result.far_end, result.axis, height, cfg.inset,
                        rng, cfg.lug)
     if lug is None:
         return result, np.array([*result.point, height - cfg.lug.thickness / 2 + clearance]), None
-    again = _outline(bag_px, seal_px, view, float(lug.centre[2]), cfg)
+    again = _outline(bag_px, seal_px, view, float(lug.centre[2]), cfg, mass)
     result = again if isinstance(again, G.GraspPoint) else result
     closing = lug.closing(result.closing, cfg.lug.max_roll_deg)
     result = G.aimed(result, lug.centre[:2], closing)

@@ -141,6 +141,14 @@ class HeightMap:
     valid: np.ndarray
     rigid: frozenset[int] = frozenset()
 
+    def relabelled(self, was: np.ndarray, now: np.ndarray, stride: int) -> "HeightMap":
+        """The map with the points of image ``was & ~now`` (a mask's pixels cut off it: a neighbour) given an
+        instance id of their own, another object's (the map's points are every ``stride``-th pixel)."""
+        off = (was & ~now)[::stride, ::stride].ravel()
+        ids = self.instance.copy()
+        ids[off] = int(ids.max(initial=0)) + 1
+        return HeightMap(self.xy, self.h, ids, self.valid, self.rigid)
+
     def near(self, point: np.ndarray, radius: float) -> "HeightMap":
         """The points within ``radius`` (x, y) of ``point``: what one bag's checks look at."""
         keep = np.abs(self.xy - np.asarray(point, float)[:2]).max(axis=1) <= radius

@@ -13,6 +13,12 @@ The maths. Let ``p_i`` be the bag's points (its instance mask) and ``s_j`` the s
    ``a <- -a`` when ``a . (mean(s_j) - c) > 0``. The seal must lie towards an end: if
    ``|a . (mean(s_j) - c)| < seal_end_fraction * L / 2`` (``L`` the bag's length along ``a``) the result is
    "seal not at an end" (a retry), since the far end would be a guess.
+   2b. Where each bag point has a seal probability ``w_i`` (``seal_mass``: the network's part head, which also
+   puts some seal on a lug or on a neighbour's port that a mask bled onto), the seal's masses at the two ends
+   decide instead: ``m_- = sum w_i`` over ``t_i < t_near + z L`` and ``m_+`` over ``t_i > t_far - z L``
+   (``z = end_zone``, the outer 30 %); the seal's end is the heavier one (``a <- -a`` when ``m_+ > m_-``) and
+   the seal is not at an end where the heavier holds less than ``min_end_share`` of ``m_- + m_+``. A seal seen
+   only in the middle third (no mass at either end) falls back to the centroid's rule.
 3. The far end: ``t_i = (p_i - c) . a``; ``t_far`` is the ``end_quantile`` quantile of ``t_i`` (robust to a few
    stray mask pixels). The grasp point lies ``inset`` inside it: ``t_g = t_far - inset`` (0.011 m: the centre
    of the 22 mm lug).
@@ -71,7 +77,8 @@ def _wrap_half_turn(angle: float) -> float:
 def grasp_from_points(bag: np.ndarray, seal: np.ndarray, inset: float, band: float | None = None,
                       min_bag_points: int = 30, min_seal_points: int = 8, end_quantile: float = 0.995,
                       seal_end_fraction: float = 0.3, lug_length: float | None = None,
-                      max_refine_deg: float = 20.0) -> GraspPoint | NoGrasp:
+                      max_refine_deg: float = 20.0, seal_mass: np.ndarray | None = None, end_zone: float = 0.3,
+                      min_end_share: float = 0.6) -> GraspPoint | NoGrasp:
     """The grasp point from the bag's points (N x 2) and the seal's points (M x 2); see the module docstring.
 
     ``band`` (default ``inset``) is the half-width, along the axis, of the strip whose points centre the
@@ -91,13 +98,20 @@ def grasp_from_points(bag: np.ndarray, seal: np.ndarray, inset: float, band: flo
     eigenvalues, eigenvectors = np.linalg.eigh(d.T @ d / len(d))
     a = eigenvectors[:, int(np.argmax(eigenvalues))]
     s = seal.mean(axis=0)
+    ends = _end_masses(d @ a, seal_mass, end_zone, end_quantile)
+    if ends is not None:  # the seal's probability mass at each end decides (step 2b)
+        if ends[1] > ends[0]:
+            a = -a
+        if max(ends) < min_end_share * sum(ends):
+            return NoGrasp(SEAL_NOT_AT_END)
     along = float(a @ (s - c))
-    if along > 0:
+    if ends is None and along > 0:
         a = -a
+        along = -along
     t = d @ a
     t_far, t_near = np.quantile(t, end_quantile), np.quantile(t, 1 - end_quantile)
     length = float(t_far - t_near)
-    if abs(along) < seal_end_fraction * length / 2:
+    if ends is None and abs(along) < seal_end_fraction * length / 2:
         return NoGrasp(SEAL_NOT_AT_END)
     n = np.array([-a[1], a[0]])
     if lug_length:  # the lug's own long axis (a tab wider than long) is the closing direction, where it agrees
@@ -117,6 +131,19 @@ def grasp_from_points(bag: np.ndarray, seal: np.ndarray, inset: float, band: flo
     point = c + t_g * a + u_g * n
     return GraspPoint(point=point, axis=a, closing=n, yaw=_wrap_half_turn(float(np.arctan2(n[1], n[0]))),
                       length=length, far_end=c + t_far * a, centroid=c, seal_centroid=s)
+
+
+def _end_masses(t: np.ndarray, mass: np.ndarray | None, zone: float, end_quantile: float
+                ) -> tuple[float, float] | None:
+    """(seal mass at the ``t < t_near + zone L`` end, at the ``t > t_far - zone L`` end) of the bag's points
+    with seal probability ``mass``; None without mass in either end zone (or without ``mass``)."""
+    if mass is None:
+        return None
+    mass = np.asarray(mass, float)
+    t_far, t_near = np.quantile(t, end_quantile), np.quantile(t, 1 - end_quantile)
+    span = zone * (t_far - t_near)
+    near, far = float(mass[t < t_near + span].sum()), float(mass[t > t_far - span].sum())
+    return None if near + far <= 0 else (near, far)
 
 
 def aimed(g: GraspPoint, point: np.ndarray, closing: np.ndarray) -> GraspPoint:

@@ -46,7 +46,7 @@ from .. import geometry
 from ..capture import compose_ground_truth
 from ..depth_sensor import REALSENSE_D435, DepthLayers, DepthSensorConfig, simulate_depth
 from ..errors import MonitorgenError
-from ..labels import LabelMap
+from ..labels import VOID, LabelMap
 from ..realism import RealismConfig, apply_camera, sample_camera_settings
 from ..render import CameraRenderer, geom_alpha, intrinsics, transparent_hidden, world_T_camera
 from ..scene.builder import ARM_GROUP, CELL_GROUP, FILM_GROUP, OBJECT_GROUP
@@ -108,6 +108,33 @@ def look(scene: GraspScene, data: mujoco.MjData, renderer: CameraRenderer, rng: 
     return View(rgb, depth.astype(np.float32), truth, K, world_T_camera(data, scene.camera_id), sensed)
 
 
+@dataclass(frozen=True)
+class Detections:
+    """The instance head's detections of one image: class ids (dataset semantic ids), scores, each one's mask
+    probability pasted into the image (N, H, W), and which of them the fusion kept (``index[k - 1]`` is instance
+    ``k``'s)."""
+
+    labels: np.ndarray
+    scores: np.ndarray
+    masks: np.ndarray
+    index: np.ndarray
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """Which dropped detections come back as instances and when a pixel changes hands (:func:`split_instances`)."""
+
+    enabled: bool = True
+    min_score: float = 0.3
+    """A detection the fusion dropped (under its score threshold, or mostly under a higher one's mask) comes back
+    from this score: its bag is then looked at, and its low score leaves it untrusted."""
+    min_win: float = 0.5
+    """...where it is the likeliest owner (by ``margin``) of at least this share of its own mask (``P >= 0.5``)
+    against the detections already in (else it is a duplicate, or one mask over several objects)."""
+    margin: float = 0.1
+    """A pixel goes to the detection whose mask probability there is >= 0.5 and this much above its owner's."""
+
+
 @dataclass
 class Confidence:
     """The network's own confidence in a label map: instance id -> detection score, and per part its
@@ -118,6 +145,8 @@ class Confidence:
     """(P, h, w) float32: the part head's softmax at the network's input resolution (the resized image)."""
     size: tuple[int, int]
     """The image's (H, W)."""
+    detections: Detections | None = None
+    """Every detection of the instance head, also those the panoptic fusion dropped (for :func:`split_instances`)."""
     _resized: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
     def part_probability(self, part_id: int) -> np.ndarray:
@@ -195,7 +224,60 @@ class NetworkPerception:
         probs = torch.softmax(captured[-1][0, :, :h, :w].float(), dim=0).numpy()
         index = output["instance_index"].tolist()
         scores = {k + 1: float(output["scores"][i]) for k, i in enumerate(index)}
-        return label_map, Confidence(scores, probs, (H, W))
+        detections = Detections(output["labels"].numpy(), output["scores"].float().numpy(),
+                                output["masks"][:, 0].float().numpy(), output["instance_index"].numpy())
+        return label_map, Confidence(scores, probs, (H, W), detections)
+
+
+def split_instances(label_map: LabelMap, conf: Confidence, class_id: int, cfg: SplitConfig = SplitConfig()
+                    ) -> tuple[LabelMap, Confidence]:
+    """The label map with class ``class_id``'s pixels shared out by the detections' own mask probabilities.
+
+    The panoptic fusion keeps a detection only where most of its mask is free and gives a pixel to an instance
+    where its mask and the semantic head agree, so one bag's instance often runs over a neighbour of the same
+    class whose own detection was dropped. Here every dropped detection of the class with a score of at least
+    ``min_score`` (the highest first) that is the likeliest owner of at least ``min_win`` of its own mask
+    (``P_d >= 0.5`` and ``P_d > max_o P_o + margin`` over the kept and already restored detections ``o``) is an
+    instance too (a new id, its score in ``scores``), and a pixel of the class's instances (or a void one under
+    a restored mask) goes to the detection whose mask probability ``P_d`` there is at least 0.5 and ``margin``
+    above its present owner's. Other classes' instances and the part map are left as they are.
+    """
+    det = conf.detections
+    if not cfg.enabled or det is None or len(det.scores) == 0:
+        return label_map, conf
+    kept = {int(d): k + 1 for k, d in enumerate(det.index.tolist())}
+    ours = [d for d in range(len(det.scores)) if int(det.labels[d]) == class_id]
+    fg = {d: det.masks[d] >= 0.5 for d in ours}
+    owners = [d for d in ours if d in kept]
+    for d in sorted((d for d in ours if d not in kept and det.scores[d] >= cfg.min_score), key=lambda d: -det.scores[d]):
+        rival = np.max([det.masks[o] for o in owners], axis=0) if owners else np.zeros_like(det.masks[d])
+        wins = fg[d] & (det.masks[d] > rival + cfg.margin)
+        if fg[d].any() and wins.sum() >= cfg.min_win * fg[d].sum():
+            owners.append(d)
+    if not owners:
+        return label_map, conf
+    instance, semantic = label_map.instance.astype(np.int64), label_map.semantic.copy()
+    scores, ids = dict(conf.scores), {}
+    for d in owners:
+        ids[d] = kept[d] if d in kept else max(int(instance.max(initial=0)), max(scores, default=0)) + 1
+        scores[ids[d]] = float(det.scores[d])
+    stack = np.stack([det.masks[d] for d in owners])
+    slot = np.full(max(ids.values()) + 1, -1, np.int64)
+    for j, d in enumerate(owners):
+        slot[ids[d]] = j
+    own = np.where(instance < len(slot), slot[np.clip(instance, 0, len(slot) - 1)], -1)
+    own[instance == 0] = -1
+    restored = [fg[d] for d in owners if d not in kept]
+    unclaimed = (instance == 0) & (semantic == VOID) & np.logical_or.reduce(restored) if restored else np.zeros_like(own, bool)
+    eligible = ((semantic == class_id) & (own >= 0)) | unclaimed
+    best = np.argmax(stack, axis=0)
+    p_best = np.take_along_axis(stack, best[None], axis=0)[0]
+    p_own = np.where(own >= 0, np.take_along_axis(stack, np.clip(own, 0, None)[None], axis=0)[0], 0.0)
+    move = eligible & (p_best >= 0.5) & (p_best > p_own + cfg.margin)
+    instance[move] = np.array([ids[d] for d in owners])[best[move]]
+    semantic[move] = class_id
+    out = LabelMap(semantic.astype(label_map.semantic.dtype), instance.astype(label_map.instance.dtype), label_map.part)
+    return out, Confidence(scores, conf.part_probs, conf.size, det)
 
 
 def load_network(checkpoint: Path, fusion: str = "M_P") -> NetworkPerception:

@@ -49,7 +49,7 @@ clear), or after ``len(bags) + extra_picks`` picks.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import mujoco
@@ -58,14 +58,16 @@ import numpy as np
 from ..realism import RealismConfig
 from ..render import CameraRenderer
 from . import confidence as C
+from . import cut as X
 from . import fit as F
 from . import grasp_point as G
 from . import lug as L
 from . import pinch as P
 from .bag import LUG_HALF_THICKNESS, BagPose
-from .candidate import Candidate, footprint_blocked, locate, lug_at_border, second_choice, same_bag, touches_border
+from .candidate import Candidate, cut_target, footprint_blocked, locate, lug_at_border, second_choice, same_bag, touches_border
 from .motion import Executor, MotionConfig, Planner, Segment
-from .perceive import Confidence, View, look, part_iou, perceive, project, ray_to_height, support_plane, target_masks
+from .perceive import (Confidence, SplitConfig, View, look, part_iou, perceive, project, ray_to_height, split_instances,
+                       support_plane, target_masks)
 from .scene import FINGER_OPEN, GraspScene
 
 LUG_AT_BORDER = "lug at the image border"
@@ -120,6 +122,12 @@ class TrialConfig:
     extra_picks: int = 1
     disturb_distance: float = 0.01
     disturb_angle_deg: float = 10.0
+    split: SplitConfig = SplitConfig()
+    """The detections the fusion dropped brought back, and the class's pixels shared out by their masks
+    (:func:`.perceive.split_instances`; only for a perception with a confidence of its own)."""
+    cut: X.CutConfig = X.CutConfig()
+    """A mask that bleeds onto a neighbour cut back to one bag of a known design, anchored at its seal
+    (:mod:`.cut`)."""
     fit: F.FitConfig = F.FitConfig()
     """The pads' and the path's check against the depth, the candidate pinches, the push (:mod:`.fit`)."""
     pinch: P.PinchConfig = P.PinchConfig()
@@ -186,6 +194,14 @@ class PickRunner:
                 return q
         return self.q_overview
 
+    def _labels(self, view: View) -> tuple[object, Confidence | None]:
+        """The perception's label map of ``view`` and its confidence, the target class's pixels shared out by the
+        detections' own masks where it has them (:func:`.perceive.split_instances`)."""
+        labels, conf = perceive(self.perception, view)
+        if conf is not None:
+            labels, conf = split_instances(labels, conf, self.class_id, self.cfg.split)
+        return labels, conf
+
     def _cues(self, target, result: G.GraspPoint, point: np.ndarray, view: View, conf: Confidence | None) -> C.Cues:
         """The candidate's cues (:func:`.confidence.cues`): its mask on the lug's plane, the seal's probability
         there (the network's, else the seal mask as 0 / 1) and its detection score (else 1)."""
@@ -209,26 +225,25 @@ class PickRunner:
         rigid = frozenset(int(i) for i in np.unique(labels.instance[things]))
         hm = F.height_map(depth, labels.instance, view.K, view.world_T_camera, table, c.fit.stride, rigid)
         out = []
+        seal_p = conf.part_probability(self.part_id) if conf is not None else None
         for t in target_masks(labels, self.class_id, self.part_id):
-            result, point, lug = locate(t, labels, view, depth, self.stuff_ids, c, self.motion.fingertip_clearance,
-                                        rng)
-            cand = Candidate(t, result, point, lug=lug)
-            cand.centre = ray_to_height(G.mask_points(t.mask), view.K, view.world_T_camera, 0.005)[:, :2].mean(axis=0)
-            if isinstance(result, G.GraspPoint):
-                cand.seen = result
-                cand.cues = self._cues(t, result, point, view, conf)
-                cand.whole = cand.cues.whole
-                if cand.cues.rejected is not None:
-                    cand.result = G.NoGrasp(cand.cues.rejected)
-                    out.append(cand)
-                    continue
+            cand = self._candidate(t, labels, view, depth, conf, seal_p, rng)
+            bag_hm = hm
+            if cand.cues is not None and cand.cues.rejected in (C.LONGER, C.WIDER):  # bled: cut back to one bag
+                cut_t, cut = cut_target(t, labels, view, depth, self.stuff_ids,
+                                        t.part.astype(np.float32) if seal_p is None else seal_p, self.designs, c, rng)
+                if cut is not None:
+                    cand = self._candidate(cut_t, labels, view, depth, conf, seal_p, rng, cut)
+                    bag_hm = hm.relabelled(labels.instance == t.instance, cut_t.mask, c.fit.stride)
+            t, result, point = cand.target, cand.result, cand.point
+            if isinstance(result, G.GraspPoint) and (cand.cues is None or cand.cues.rejected is None):
                 cand.blocked = footprint_blocked(t, labels, result, point, view, c)
                 cand.support_z = float(table[0] * point[0] + table[1] * point[1] + table[2])
                 straight = F.Pinch(point, result.closing)
                 if c.check_fit:
                     lug_under = point[2] - self.motion.fingertip_clearance - cand.support_z
                     cand.pinch, cand.verdict, cand.checked, cand.fallback = F.choose(
-                        point, result.closing, result.axis, hm, t.instance, lug_under, memory, c.fit, c.inset)
+                        point, result.closing, result.axis, bag_hm, t.instance, lug_under, memory, c.fit, c.inset)
                 else:
                     cand.pinch, cand.fallback = straight, straight
                 if lug_at_border(t.mask, result, view, c):
@@ -239,6 +254,25 @@ class PickRunner:
         out.sort(key=lambda k: (not isinstance(k.result, G.GraspPoint), not (k.cues is not None and k.cues.trusted),
                                 self._hopeless(k)))
         return out
+
+    def _candidate(self, t, labels, view: View, depth: np.ndarray, conf: Confidence | None,
+                   seal_p: np.ndarray | None, rng: np.random.Generator, cut: X.Cut | None = None) -> Candidate:
+        """One target's candidate: its grasp point and lug (:func:`.candidate.locate`), centroid and cues; a mask
+        rejected by its cues has the rejection as its result. A cut mask (``cut``) is never whole: its size is
+        the design's by construction."""
+        result, point, lug = locate(t, labels, view, depth, self.stuff_ids, self.cfg, self.motion.fingertip_clearance,
+                                    rng, seal_p)
+        cand = Candidate(t, result, point, lug=lug, cut=cut)
+        cand.centre = ray_to_height(G.mask_points(t.mask), view.K, view.world_T_camera, 0.005)[:, :2].mean(axis=0)
+        if isinstance(result, G.GraspPoint):
+            cand.seen = result
+            cand.cues = self._cues(t, result, point, view, conf)
+            if cut is not None:
+                cand.cues = replace(cand.cues, whole=False)
+            cand.whole = cand.cues.whole
+            if cand.cues.rejected is not None:
+                cand.result = G.NoGrasp(cand.cues.rejected)
+        return cand
 
     def _hopeless(self, cand: Candidate) -> bool:
         return cand.verdict is not None and cand.pinch is None and cand.verdict.hopeless(self.cfg.fit)
@@ -332,7 +366,7 @@ class PickRunner:
             looks += 1
             view = look(s, d, self.renderer, rng.spawn(1)[0], self.realism)
             t_perceive = time.perf_counter()
-            labels, conf = perceive(self.perception, view)
+            labels, conf = self._labels(view)
             perceive_s += time.perf_counter() - t_perceive
             cands = self._candidates(view, labels, rng, memory, conf)
             best = cands[0] if cands else None
@@ -401,7 +435,7 @@ class PickRunner:
         self.executor.settle(0.1, self._step)
         view = look(self.scene, self.data, self.renderer, rng.spawn(1)[0], self.realism)
         t0 = time.perf_counter()
-        labels, conf = perceive(self.perception, view)
+        labels, conf = self._labels(view)
         dt = time.perf_counter() - t0
         cands = self._candidates(view, labels, rng, memory, conf)
         chosen = second_choice(best, cands, self.cfg.match_distance)
@@ -433,6 +467,8 @@ class PickRunner:
         result = best.result if best is not None else G.NoGrasp(G.NO_BAG)
         if best is not None and best.cues is not None:
             record["cues"] = best.cues.to_json()
+        if best is not None and best.cut is not None:
+            record["cut"] = best.cut.to_json()
         if isinstance(result, G.NoGrasp):
             record["outcome"] = result.reason
             return None
