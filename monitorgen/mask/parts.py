@@ -76,7 +76,7 @@ def _planes(blue, black, alpha, light_level, crop, parts) -> dict[str, np.ndarra
 
 def anchor_disc(obj: PlacedObject, camera: Camera, point_m, radius_px: float, crop) -> np.ndarray:
     """Bool mask (of the ``crop`` window) of a disc around an object-frame point, projected."""
-    uv, front = camera.project((obj.rotation @ np.asarray(point_m, float) + obj.position)[None])
+    uv, front = camera.project(obj.to_world([point_m]))
     ys, xs = crop
     out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
     if front[0]:
@@ -99,7 +99,7 @@ def end_zone(obj: PlacedObject, camera: Camera, end: str, fraction: float, crop)
                 p = [0.0, 0.0, z]
                 p[axis], p[1 - axis] = a, b
                 corners.append(p)
-    uv, front = camera.project(np.asarray(corners) @ obj.rotation.T + obj.position)
+    uv, front = camera.project(obj.to_world(corners))
     ys, xs = crop
     out = np.zeros((ys.stop - ys.start, xs.stop - xs.start), np.uint8)
     if front.sum() >= 3:

@@ -44,7 +44,11 @@ class PlacedObject:
         """The 8 world corners of its bounding box: x, y symmetric about the origin, z from 0 to 2 hz."""
         hx, hy, hz = self.half_extent
         local = np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, 2 * hz)])
-        return local @ self.rotation.T + self.position
+        return self.to_world(local)
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        """World points (N x 3) of points in the object's frame: ``R(q) p + t``."""
+        return np.asarray(points, float) @ self.rotation.T + self.position
 
     @property
     def rotation(self) -> np.ndarray:
