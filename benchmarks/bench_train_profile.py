@@ -3,7 +3,7 @@
 ``python -m benchmarks train_profile`` (in ``make bench``: the profile and the default variants below) or
 ``python -m benchmarks.bench_train_profile [--dataset DS] [--weights CKPT] [--variant NAME=KEY=VALUE[,KEY=VALUE]]...
 [--steps N]``. One step is one optimiser step of the engine at ``make train``'s config (configs/default.toml:
-batch 4 at 480 px, 2 threads): forward, loss, backward, gradient clipping, AdamW. The batch is real: augmented
+batch 4, the network at 480 px, 2 threads): forward, loss, backward, gradient clipping, AdamW. The batch is real: augmented
 images of ``make train``'s dataset (``out/train/dataset``) when it exists, synthetic scenes (model.synthetic)
 otherwise: the RoI heads' cost depends on the number of objects. The network starts fresh (seed 0) or from a
 trained checkpoint's weights (``--weights``: a trained RPN's proposals give the mask head its positive RoIs).
