@@ -243,3 +243,13 @@ def test_only_a_surer_second_look_replaces_the_first():
     assert second_choice(sure_first, [unsure_there], 0.04) is None  # less sure: the first stays
     assert second_choice(cand((0, 0), 0.9, 0.9, ok=False), [unsure_there], 0.04) is None  # a guess is no better
     assert second_choice(cand((0, 0), 0.9, 0.9, ok=False), [elsewhere], 0.04) is elsewhere  # not found again
+    from monitorgen.grasp.fit import Pinch
+
+    fitting = cand((0.01, 0), 0.9, 0.85)
+    fitting.pinch = Pinch(np.zeros(3), np.array([0.0, 1.0]))
+    untrusted = cand((0.01, 0), 0.5, 0.85)
+    untrusted.pinch = fitting.pinch
+    assert second_choice(sure_first, [unsure_there, fitting], 0.04) is fitting  # its pinch fits, the first's not
+    assert second_choice(sure_first, [untrusted], 0.04) is None  # fits, but not trusted
+    sure_first.pinch = fitting.pinch
+    assert second_choice(sure_first, [fitting], 0.04) is None  # the first fits too: it stays

@@ -175,9 +175,11 @@ def second_choice(first: Candidate, others: list[Candidate], match_distance: flo
     """The second look's candidate that replaces ``first``, or None (keep the first). Only a candidate with a grasp
     point whose cues all agree (trusted and whole: not doubtful) replaces: the other view of the same bag
     (:func:`same_bag`) where the first has no grasp point, is not trusted, or is less trusted by its cues' trust;
-    where the first has no grasp point and its bag is not found again, the second look's best. A second look that
-    is no surer than the first changes nothing (its grasp point would be a guess, and a pinch at a guess disturbs
-    the pile)."""
+    where the first has no grasp point and its bag is not found again, the second look's best. Where the first's
+    pinch does not fit (the least blocked would be tried), a trusted candidate of the second look whose pinch fits
+    replaces it (the same bag's where it is one of them, else the best ranked): on the tuning seeds the network's
+    pinches that fitted held 7 times in 9, those that did not 2 in 17. A second look that is no surer than the
+    first changes nothing (its grasp point would be a guess, and a pinch at a guess disturbs the pile)."""
     def sure(c: Candidate | None) -> bool:
         return c is not None and isinstance(c.result, G.GraspPoint) and c.cues is not None and not c.cues.doubtful
 
@@ -187,6 +189,11 @@ def second_choice(first: Candidate, others: list[Candidate], match_distance: flo
         return same if not first_ok or not first.cues.trusted or same.trust > first.trust else None
     if not first_ok and same is None and others and sure(others[0]):
         return others[0]
+    if first_ok and not first.fits:  # a pinch that fits, of a trusted bag, beats one that does not
+        fitting = [o for o in others if isinstance(o.result, G.GraspPoint) and o.fits and o.cues is not None
+                   and o.cues.trusted and o.cues.rejected is None]
+        if fitting:
+            return same if any(o is same for o in fitting) else fitting[0]
     return None
 
 

@@ -372,7 +372,8 @@ class PickRunner:
             best = cands[0] if cands else None
             at_border = best is not None and not centred and touches_border(best.target.mask, c.border_px)
             if (conf is not None and c.second_look and second is None and best is not None and not at_border
-                    and (best.cues is None or best.cues.doubtful)):  # a bag at the border is re-centred on first
+                    and (best.cues is None or best.cues.doubtful or (best.point is not None and not best.fits))):
+                # a bag at the border is re-centred on first
                 second, again = self._second_look(best, rng, memory)
                 if again is not None:
                     looks, extra = looks + 1, 1
