@@ -87,6 +87,10 @@ class TrialConfig:
     look_distance: float = 0.42
     retry_distance: tuple[float, float] = (0.30, 0.40)
     retry_elevation_deg: tuple[float, float] = (65.0, 90.0)
+    search_distance: float = 0.55
+    """A retry of a pick that has seen no bag yet looks straight down from this high over the work area (it shows
+    +-0.21 m where the first look shows +-0.16 m: a bag pushed to the side is in view again), then re-centres on
+    what it finds; 0: the usual retry view, m."""
     inset: float = 0.006
     """Grasp point inside the bag's far end along its axis, m: the 22 mm wide pads then reach 5 mm past the
     lug's outer end and stop 3-5 mm short of the rim (on a face-down bag the lug panel's rim strip lies level
@@ -186,6 +190,10 @@ class PickRunner:
         if trial == 1:
             return self.q_overview
         c = self.cfg
+        if estimate is None and c.search_distance:  # nothing seen yet in this pick: a wider look from higher up
+            q = self.planner.look(np.array(c.look_target), c.search_distance, np.pi / 2, 0.0)
+            if q is not None:
+                return q
         target = np.array([*(estimate if estimate is not None else c.look_target[:2]), 0.0])
         for _ in range(50):
             q = self.planner.look(target, rng.uniform(*c.retry_distance),
@@ -316,7 +324,7 @@ class PickRunner:
         for trial in range(1, c.max_trials + 1):
             t0, observed0 = time.perf_counter(), self._observer_s
             q_look = self._look_pose(trial, estimate, rng)
-            seen = self._perceive(q_look, rng, memory)
+            seen = self._perceive(q_look, rng, memory, search=trial > 1 and estimate is None)
             estimate = seen["estimate"] if seen["estimate"] is not None else estimate
             view, labels, best = seen["view"], seen["labels"], seen["best"]
             record = {"trial": trial, "looks": seen["looks"], "candidates": len(seen["cands"]),
@@ -353,9 +361,11 @@ class PickRunner:
             "trial_log": trials,
         }, frames
 
-    def _perceive(self, q_look: np.ndarray, rng: np.random.Generator, memory: F.FailureMemory) -> dict:
-        """The trial's looks: the look pose, once re-centred where the chosen bag touches the image border, and
-        after a push (where no pinch fits for any bag) once more from the look pose."""
+    def _perceive(self, q_look: np.ndarray, rng: np.random.Generator, memory: F.FailureMemory,
+                  search: bool = False) -> dict:
+        """The trial's looks: the look pose, once re-centred where the chosen bag touches the image border (or
+        wherever it lies, after a ``search`` look from higher up), and after a push (where no pinch fits for any
+        bag) once more from the look pose."""
         s, d, c = self.scene, self.data, self.cfg
         step = self._step
         looks, perceive_s, centred, pushes, estimate, second, extra = 0, 0.0, False, [], None, None, 0
@@ -370,7 +380,7 @@ class PickRunner:
             perceive_s += time.perf_counter() - t_perceive
             cands = self._candidates(view, labels, rng, memory, conf)
             best = cands[0] if cands else None
-            at_border = best is not None and not centred and touches_border(best.target.mask, c.border_px)
+            at_border = best is not None and not centred and (search or touches_border(best.target.mask, c.border_px))
             if (conf is not None and c.second_look and second is None and best is not None and not at_border
                     and (best.cues is None or best.cues.doubtful or (best.point is not None and not best.fits))):
                 # a bag at the border is re-centred on first
@@ -384,8 +394,9 @@ class PickRunner:
                 estimate = best.point[:2] if best.point is not None else best.centre
             if best is None or looks - extra >= 2 + max(c.max_pushes, c.hopeless_pushes):
                 break
-            if not centred and touches_border(best.target.mask, c.border_px):
-                centred, q = True, self.planner.look(np.array([*estimate, 0.0]), c.centre_distance, np.pi / 2, 0.0)
+            if not centred and (search or touches_border(best.target.mask, c.border_px)):
+                middle = best.centre if search and best.centre is not None else estimate  # the whole bag, else its lug
+                centred, q = True, self.planner.look(np.array([*middle, 0.0]), c.centre_distance, np.pi / 2, 0.0)
                 if q is None:
                     break
                 continue
