@@ -246,10 +246,13 @@ def test_only_a_surer_second_look_replaces_the_first():
     from monitorgen.grasp.fit import Pinch
 
     fitting = cand((0.01, 0), 0.9, 0.85)
-    fitting.pinch = Pinch(np.zeros(3), np.array([0.0, 1.0]))
+    fitting.pinch, fitting.clear = Pinch(np.zeros(3), np.array([0.0, 1.0])), True
     untrusted = cand((0.01, 0), 0.5, 0.85)
-    untrusted.pinch = fitting.pinch
-    assert second_choice(sure_first, [unsure_there, fitting], 0.04) is fitting  # its pinch fits, the first's not
-    assert second_choice(sure_first, [untrusted], 0.04) is None  # fits, but not trusted
-    sure_first.pinch = fitting.pinch
-    assert second_choice(sure_first, [fitting], 0.04) is None  # the first fits too: it stays
+    untrusted.pinch, untrusted.clear = fitting.pinch, True
+    assert second_choice(sure_first, [unsure_there, fitting], 0.04) is fitting  # its pinch is clear, the first's not
+    assert second_choice(sure_first, [untrusted], 0.04) is None  # clear, but not trusted
+    # the ranking: a clear pinch (even of an untrusted bag) before a trusted bag's blocked one
+    assert sorted([sure_first, untrusted], key=Candidate.key)[0] is untrusted
+    sure_first.pinch, sure_first.clear = fitting.pinch, True
+    assert second_choice(sure_first, [fitting], 0.04) is None  # the first is clear too: it stays
+    assert sorted([untrusted, sure_first], key=Candidate.key)[0] is sure_first  # both clear: the trusted first

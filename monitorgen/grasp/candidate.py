@@ -50,6 +50,10 @@ class Candidate:
     cut: X.Cut | None = None
     """Where the mask bled onto a neighbour: its cut back to one bag (:mod:`.cut`); ``target`` is then the cut one."""
 
+    clear: bool = False
+    """Its pinch fits, or the least blocked one has less than :attr:`.fit.FitConfig.clear_share` of a finger's
+    footprint too high (set by the trial's check)."""
+
     @property
     def fits(self) -> bool:
         return self.pinch is not None
@@ -59,14 +63,15 @@ class Candidate:
         return 0.0 if self.cues is None else self.cues.trust
 
     def key(self) -> tuple:
-        """The ranking: a grasp point first, then a trusted bag (:mod:`.confidence`), then a pinch that fits, a
-        whole bag, a free footprint, the smaller change of pinch, the less blocked, the more trusted, the longer."""
+        """The ranking: a grasp point first, then a clear pinch (one that fits, or nearly: :attr:`clear`), a
+        trusted bag (:mod:`.confidence`), a pinch that fits, a whole bag, a free footprint, the smaller change of
+        pinch, the less blocked, the more trusted, the longer."""
         ok = isinstance(self.result, G.GraspPoint)
         length = self.result.length if ok else 0.0
         change = self.pinch.change if self.pinch is not None else 99.0
         trusted = self.cues is not None and self.cues.trusted
-        return (not ok, not trusted, not self.fits, not self.whole, self.blocked > 0.05, round(change, 2),
-                round(self.blocked, 3), -round(self.trust, 2), -length)
+        return (not ok, not self.clear, not trusted, not self.fits, not self.whole, self.blocked > 0.05,
+                round(change, 2), round(self.blocked, 3), -round(self.trust, 2), -length)
 
     def choice(self) -> dict:
         """What the report records of the pinch chosen for this target (or why none fits)."""
@@ -176,9 +181,9 @@ def second_choice(first: Candidate, others: list[Candidate], match_distance: flo
     point whose cues all agree (trusted and whole: not doubtful) replaces: the other view of the same bag
     (:func:`same_bag`) where the first has no grasp point, is not trusted, or is less trusted by its cues' trust;
     where the first has no grasp point and its bag is not found again, the second look's best. Where the first's
-    pinch does not fit (the least blocked would be tried), a trusted candidate of the second look whose pinch fits
-    replaces it (the same bag's where it is one of them, else the best ranked): on the tuning seeds the network's
-    pinches that fitted held 7 times in 9, those that did not 2 in 17. A second look that is no surer than the
+    pinch is not clear (:attr:`Candidate.clear`: it does not fit, and the least blocked one, which would be tried,
+    comes down well onto something), a trusted candidate of the second look whose pinch is clear replaces it (the
+    same bag's where it is one of them, else the best ranked). A second look that is no surer than the
     first changes nothing (its grasp point would be a guess, and a pinch at a guess disturbs the pile)."""
     def sure(c: Candidate | None) -> bool:
         return c is not None and isinstance(c.result, G.GraspPoint) and c.cues is not None and not c.cues.doubtful
@@ -189,8 +194,8 @@ def second_choice(first: Candidate, others: list[Candidate], match_distance: flo
         return same if not first_ok or not first.cues.trusted or same.trust > first.trust else None
     if not first_ok and same is None and others and sure(others[0]):
         return others[0]
-    if first_ok and not first.fits:  # a pinch that fits, of a trusted bag, beats one that does not
-        fitting = [o for o in others if isinstance(o.result, G.GraspPoint) and o.fits and o.cues is not None
+    if first_ok and not first.clear:  # a clear pinch of a trusted bag beats one that is not
+        fitting = [o for o in others if isinstance(o.result, G.GraspPoint) and o.clear and o.cues is not None
                    and o.cues.trusted and o.cues.rejected is None]
         if fitting:
             return same if any(o is same for o in fitting) else fitting[0]

@@ -123,6 +123,10 @@ class FitConfig:
     """A pinch none of whose candidates fits is hopeless where even the least blocked one has a finger with this
     share of its footprint too high (on the tuning seeds such pinches, 45-100 % blocked, all failed; those tried
     at up to 41 % held about half the time)."""
+    clear_share: float = 0.08
+    """A pinch that does not fit is still *clear* where its least blocked candidate has less than this share of a
+    finger's footprint too high: on the tuning seeds (101-103, scenes 0-4) the network's such pinches held 12
+    times in 16, those more blocked 2 in 37, those that fitted 9 in 14 (:attr:`.candidate.Candidate.clear`)."""
     exclude_distance: float = 0.005
     exclude_turn_deg: float = 8.0
     push_distance: float = 0.03

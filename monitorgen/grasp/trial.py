@@ -254,13 +254,14 @@ class PickRunner:
                         point, result.closing, result.axis, bag_hm, t.instance, lug_under, memory, c.fit, c.inset)
                 else:
                     cand.pinch, cand.fallback = straight, straight
+                cand.clear = cand.fits or (cand.verdict is not None and cand.verdict.share < c.fit.clear_share)
                 if lug_at_border(t.mask, result, view, c):
                     cand.result = G.NoGrasp(LUG_AT_BORDER)
             out.append(cand)
         out.sort(key=Candidate.key)
-        # a hopeless pinch after any other of the same trust (stable: the ranking's order within each)
-        out.sort(key=lambda k: (not isinstance(k.result, G.GraspPoint), not (k.cues is not None and k.cues.trusted),
-                                self._hopeless(k)))
+        # a hopeless pinch after any other as clear and as trusted (stable: the ranking's order within each)
+        out.sort(key=lambda k: (not isinstance(k.result, G.GraspPoint), not k.clear,
+                                not (k.cues is not None and k.cues.trusted), self._hopeless(k)))
         return out
 
     def _candidate(self, t, labels, view: View, depth: np.ndarray, conf: Confidence | None,
@@ -382,7 +383,7 @@ class PickRunner:
             best = cands[0] if cands else None
             at_border = best is not None and not centred and (search or touches_border(best.target.mask, c.border_px))
             if (conf is not None and c.second_look and second is None and best is not None and not at_border
-                    and (best.cues is None or best.cues.doubtful or (best.point is not None and not best.fits))):
+                    and (best.cues is None or best.cues.doubtful or (best.point is not None and not best.clear))):
                 # a bag at the border is re-centred on first
                 second, again = self._second_look(best, rng, memory)
                 if again is not None:
