@@ -19,11 +19,12 @@ turned, further in, shifted sideways; pinches that failed earlier in the pick ex
 trusted bag first (score and seal end share above their thresholds), then one whose pinch fits, then a whole
 one (its length matches a known design: a bag partly under another looks short), then the smaller change of
 pinch, then the free one (the fewest pixels of other objects in the fingers' footprint), then the more trusted,
-then the longest (:meth:`.candidate.Candidate.key`). Where the chosen bag's cues disagree (rejected, not
-trusted, not whole, or no grasp point from a seen bag) and the perception has a confidence of its own, the
-flange camera looks at it once more from another view (``second_distance`` from its centroid at
-``second_elevation_deg``, from across its axis) and the second view's candidate of the same bag replaces it
-where it is more trusted (:func:`.candidate.second_choice`). Where no
+then the longest (:meth:`.candidate.Candidate.key`); a clear pinch (one that fits, or nearly) comes before all
+of these. Where the chosen bag's cues disagree (rejected, not trusted, not whole, or no grasp point from a seen
+bag) or its pinch is not clear, and the perception has a confidence of its own, the flange camera looks at it
+again from another view (``second_distance`` from its centroid at ``second_elevation_deg``, from across its
+axis, then the other side, then along it; up to ``second_looks`` times) and the other view's candidate replaces
+it where it is surer, or clear where the first was not (:func:`.candidate.second_choice`). Where no
 bag's pinch fits, the least blocked pinch is tried; a bag whose least blocked pinch is hopeless (a finger
 well onto another object: :meth:`.fit.Verdict.hopeless`) comes after every other bag of the same trust, and is
 pushed once (``hopeless_pushes``) before its pinch is tried; once a pinch that did not fit has failed in the
@@ -109,8 +110,11 @@ class TrialConfig:
     """The candidates' cues: score, seal mass and end, length and width against the object models' designs
     (:mod:`.confidence`)."""
     second_look: bool = True
-    """Where the chosen bag's cues disagree (and the perception has a confidence of its own), look at it once
-    more from another view and keep the more trusted of the two looks' views of it."""
+    second_looks: int = 3
+    """Looks from other views (each from the next side of the bag: across its axis, the other side, along it)
+    while the chosen bag's cues disagree or its pinch is not clear, at most this many per trial."""
+    """Where the chosen bag's cues disagree or its pinch is not clear (and the perception has a confidence of its
+    own), look at it again from another view and keep the surer of the looks' views of it."""
     second_distance: float = 0.32
     second_elevation_deg: float = 70.0
     match_distance: float = 0.04
@@ -370,6 +374,7 @@ class PickRunner:
         s, d, c = self.scene, self.data, self.cfg
         step = self._step
         looks, perceive_s, centred, pushes, estimate, second, extra = 0, 0.0, False, [], None, None, 0
+        tries, kept = 0, False
         q = q_look
         while True:
             self.executor.run([Segment(q, self.motion.move_time, FINGER_OPEN, "look")], step)
@@ -382,14 +387,18 @@ class PickRunner:
             cands = self._candidates(view, labels, rng, memory, conf)
             best = cands[0] if cands else None
             at_border = best is not None and not centred and (search or touches_border(best.target.mask, c.border_px))
-            if (conf is not None and c.second_look and second is None and best is not None and not at_border
-                    and (best.cues is None or best.cues.doubtful or (best.point is not None and not best.clear))):
+            while (conf is not None and c.second_look and tries < c.second_looks and best is not None
+                   and not at_border and (best.cues is None or best.cues.doubtful
+                                          or (best.point is not None and not best.clear))):
                 # a bag at the border is re-centred on first
-                second, again = self._second_look(best, rng, memory)
+                record, again = self._second_look(best, rng, memory, tries)
+                tries += 1
+                second = {**record, "tries": tries, "kept": "second" if kept or record["kept"] == "second" else "first"}
                 if again is not None:
-                    looks, extra = looks + 1, 1
+                    looks, extra = looks + 1, extra + 1
                     perceive_s += again["perception_s"]
-                    if second["kept"] == "second":
+                    if record["kept"] == "second":
+                        kept = True
                         view, labels, cands, best = again["view"], again["labels"], again["cands"], again["best"]
             if best is not None:  # the grasp point where there is one (also with its lug cut by the border)
                 estimate = best.point[:2] if best.point is not None else best.centre
@@ -419,26 +428,27 @@ class PickRunner:
             return False
         return hopeless or c.push_first or memory.unfit_failures > 0
 
-    def _second_pose(self, best: Candidate) -> np.ndarray | None:
+    def _second_pose(self, best: Candidate, k: int = 0) -> np.ndarray | None:
         """The second look's joint angles: the camera ``second_distance`` from the bag's centroid at
         ``second_elevation_deg``, from across its axis (either side), else along it; None where none is reachable."""
         c = self.cfg
         g = best.seen
         n = g.closing if g is not None else np.array([1.0, 0.0])
         phi = float(np.arctan2(n[1], n[0]))
-        for azimuth in (phi, phi + np.pi, phi + np.pi / 2, phi - np.pi / 2):
+        sides = (phi, phi + np.pi, phi + np.pi / 2, phi - np.pi / 2)
+        for azimuth in sides[k % 4:] + sides[:k % 4]:  # the k-th look starts from the k-th side
             q = self.planner.look(np.array([*best.centre, 0.0]), c.second_distance,
                                   np.deg2rad(c.second_elevation_deg), azimuth)
             if q is not None:
                 return q
         return None
 
-    def _second_look(self, best: Candidate, rng: np.random.Generator, memory: F.FailureMemory
+    def _second_look(self, best: Candidate, rng: np.random.Generator, memory: F.FailureMemory, k: int = 0
                      ) -> tuple[dict, dict | None]:
         """Where the chosen bag's cues disagree: the flange camera over it from another view, its candidates, and
         which look's candidate is kept (:func:`second_choice`): (the record, the second look's view, labels,
         candidates, best and perception time, or None where no view was reachable)."""
-        q = self._second_pose(best)
+        q = self._second_pose(best, k)
         record = {"first": best.cues.to_json() if best.cues is not None else {"result": best.result.reason},
                   "second": None, "kept": "first"}
         if q is None:
