@@ -23,7 +23,7 @@ from monitorgen.mask.pipeline import mask_pose
 from monitorgen.mask.placed import PlacedObject, footprint
 from monitorgen.mask.poseless import (box_from_outline, classify, end_cue, label_without_poses,
                                       mask_pose_without_poses, outline_objects, outline_objects_as_placed,
-                                      split_by_shape)
+                                      reach_beyond_frame, split_by_shape)
 from monitorgen.mask.spec import ColourKey, ColourRange, Near, PartSpec, packaged_spec
 from monitorgen.quality import match_instances
 
@@ -183,3 +183,18 @@ def test_the_frame_cue_leaves_out_a_side_the_outline_runs_along():
     squat = np.zeros((80, 200), bool)
     squat[40:, 160:] = True  # a short piece: its axis may lie across the object, every side counts
     assert end_cue(squat, alpha, np.zeros_like(squat), _seal(True)) == (None, "none")
+
+
+def test_a_box_the_frame_cut_reaches_beyond_it_from_its_far_end():
+    yaw = np.pi / 3
+    piece = PlacedObject(2, 1, np.array([0.1, 0.2, 0.04]), np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]),
+                         np.array([0.05, 0.04, 0.002]))
+    for end in (1.0, -1.0):
+        grown = reach_beyond_frame(piece, end, 0.085)
+        far = piece.position - end * 0.05 * piece.rotation[:, 0]  # the end the frame did not cut
+        assert np.allclose(grown.position - end * 0.085 * grown.rotation[:, 0], far)
+        assert np.allclose(grown.half_extent, [0.085, 0.04, 0.002]) and np.allclose(grown.quat_wxyz, piece.quat_wxyz)
+        # the near point (85 mm from the centre, toward the cut end) now lies beyond the piece
+        tip = grown.position + end * 0.085 * grown.rotation[:, 0]
+        assert np.linalg.norm(tip - far) == pytest.approx(0.17)
+    assert reach_beyond_frame(piece, 1.0, 0.03) is piece  # long enough already

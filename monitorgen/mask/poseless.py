@@ -278,6 +278,21 @@ def face_part(box: P.PlacedObject, camera: P.Camera, toward_uv: np.ndarray, end:
     return P.PlacedObject(box.class_id, box.instance, box.position, np.array([-z, 0.0, 0.0, w]), box.half_extent)
 
 
+def reach_beyond_frame(box: P.PlacedObject, end: float, half_length: float) -> P.PlacedObject:
+    """``box`` grown along its x axis toward its ``end`` (+1: +x, -1: -x) to at least ``half_length``, its
+    other end kept: an outline the frame cuts at the part's end is shorter than its object, and a ``near``
+    point placed from the piece's centre would land inside the piece (on a chamber the frame cut) instead
+    of beyond the frame. ``half_length``: the near point's distance from the object's centre, a lower
+    bound of its half-length (the point lies on the object)."""
+    hx = float(box.half_extent[0])
+    if hx >= half_length:
+        return box
+    shift = end * (half_length - hx) * box.rotation[:, 0]
+    shift[2] = 0.0  # along the screen plane
+    return P.PlacedObject(box.class_id, box.instance, box.position + shift, box.quat_wxyz,
+                          np.array([half_length, box.half_extent[1], box.half_extent[2]]))
+
+
 def _key_mask(part: PartSpec, blue, black, alpha, light_level) -> np.ndarray | None:
     """The part's colour key over the frame (its plane: the object's own colour, or a frame), or None."""
     if part.key is None:
@@ -326,6 +341,8 @@ def outline_objects(blue: np.ndarray, black: np.ndarray, camera: P.Camera, class
             part, end = ends[name]
             toward, cue = end_cue(m, alpha_s, keys[name], part, cfg.min_part_area)
             box = box if toward is None else face_part(box, camera, toward, end)
+            if cue == "frame" and part.near is not None:
+                box = reach_beyond_frame(box, end, abs(part.near.point_m[0]))
             told.append(EndCue(len(placed) + 1, name, part.part, cue))
         placed.append(box)
     return placed, told
