@@ -39,14 +39,15 @@ def cell():
     renderer.close()
 
 
-def _confidence(scores, seal, part_id):
-    """A confidence (as the network's) with these scores and the probability image ``seal`` of part ``part_id``."""
+def _confidence(scores, seal, part_id, detections=None):
+    """A confidence (as the network's) with these scores, the probability image ``seal`` of part ``part_id`` and
+    the instance head's ``detections``."""
     from monitorgen.grasp.perceive import Confidence
 
     probs = np.zeros((4, *seal.shape), np.float32)
     probs[0] = 1 - seal
     probs[part_id] = seal
-    return Confidence(scores, probs, seal.shape)
+    return Confidence(scores, probs, seal.shape, detections)
 
 
 def test_design_sizes_come_from_the_object_models():

@@ -1,39 +1,15 @@
 """The network's bag masks made one bag each (monitorgen.grasp.perceive.split_instances, .grasp_point's seal
-end from its mass, .cut): on a real render of two bags side by side, an instance that ran over the neighbour
-is shared out again by the detections' own mask probabilities, a seal also put on a lug is told from the real
-one by its mass at each end, and a mask bled beyond a bag's end is cut back to the design's rectangle."""
+end from its mass): on a real render of two bags side by side, an instance that ran over the neighbour is
+shared out again by the detections' own mask probabilities, and a seal also put on a lug is told from the real
+one by its mass at each end. (The cut of a mask bled beyond a bag's end: tests/test_grasp_confidence.py.)"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_grasp_confidence import _confidence, cell  # noqa: F401  (its real view: design B, a pouch, design A)
 
-from monitorgen.realism import RealismConfig
-
-
-@pytest.fixture(scope="module")
-def pair():
-    """Design A and design B side by side, face up, seen from 0.5 m at 160 px; one real view."""
-    from monitorgen.grasp.bag import BagPose
-    from monitorgen.grasp.clutter import object_models
-    from monitorgen.grasp.perceive import look
-    from monitorgen.grasp.scene import GraspSceneConfig, build_grasp_scene
-    from monitorgen.grasp.trial import PickRunner, TrialConfig
-    from monitorgen.render import CameraRenderer
-
-    bags, others = object_models("transfusion_bag")
-    a = next(b for b in bags if b.name == "transfusion_bag")
-    b = next(b for b in bags if b.name == "transfusion_bag_b")
-    pouch = next(o for o in others if o.name == "medical_bag_pouch")
-    scene = build_grasp_scene(GraspSceneConfig(image_size=160, surface="wood"), objects=(pouch, b, a))
-    renderer = CameraRenderer(scene.model, 160, 160)
-    runner = PickRunner(scene, renderer, None, RealismConfig(enabled=False), TrialConfig(look_distance=0.55))
-    poses = [BagPose(-0.112, 0.05, 0.0, True), BagPose(0.05, 0.05, 0.0, True), BagPose(0.0, -0.065, 0.0, True)]
-    scene.place(runner.data, poses, runner.q_overview)
-    runner.executor.settle(0.5)
-    view = look(scene, runner.data, renderer, np.random.default_rng(0), RealismConfig(enabled=False))
-    yield scene, runner, view
-    renderer.close()
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def _lug_errors(scene, runner, cands):
@@ -45,16 +21,7 @@ def _lug_errors(scene, runner, cands):
             for c in cands if isinstance(c.result, G.GraspPoint)]
 
 
-def _confidence(scores, seal, part_id, detections=None):
-    from monitorgen.grasp.perceive import Confidence
-
-    probs = np.zeros((4, *seal.shape), np.float32)
-    probs[0] = 1 - seal
-    probs[part_id] = seal
-    return Confidence(scores, probs, seal.shape, detections)
-
-
-def test_a_merged_instance_is_shared_out_by_the_detections_masks(pair):
+def test_a_merged_instance_is_shared_out_by_the_detections_masks(cell):
     """Bag B's instance runs over bag A (A's own detection dropped by the fusion, as it lay mostly under B's
     mask): one candidate for two bags; with the detections' masks (each bag's pixels
     0.9, its neighbour's 0.7, as a mask that bleeds), A comes back as an instance with its own score, and both
@@ -62,7 +29,7 @@ def test_a_merged_instance_is_shared_out_by_the_detections_masks(pair):
     from monitorgen.grasp.perceive import Detections, split_instances
     from monitorgen.labels import LabelMap
 
-    scene, runner, view = pair
+    scene, runner, view = cell
     truth = view.ground_truth
     bag_b, bag_a = 2, 3  # ground-truth instance ids: object index + 1
     cls = scene.target_class_id
@@ -95,7 +62,7 @@ def test_a_merged_instance_is_shared_out_by_the_detections_masks(pair):
     assert set(np.unique(again.instance)) == set(np.unique(merged.instance))
 
 
-def test_the_seal_end_comes_from_its_mass_at_each_end(pair):
+def test_the_seal_end_comes_from_its_mass_at_each_end(cell):
     """The part head also marks a seal on bag A's lug, in a blob larger than the real seal but less sure (0.35
     against 0.95): by the seal pixels' centroid the grasp goes to the wrong end or finds none; by the seal's
     probability mass at each end it lands on the lug."""
@@ -104,7 +71,7 @@ def test_the_seal_end_comes_from_its_mass_at_each_end(pair):
     from monitorgen.grasp.perceive import project
     from monitorgen.labels import LabelMap
 
-    scene, runner, view = pair
+    scene, runner, view = cell
     truth = view.ground_truth
     bag_a = 3
     own = truth.instance == bag_a
@@ -121,13 +88,13 @@ def test_the_seal_end_comes_from_its_mass_at_each_end(pair):
     conf = _confidence({bag_a: 0.95}, p, scene.target_part_id)
     cands = runner._candidates(view, labels, np.random.default_rng(1), None, conf)
     errors = _lug_errors(scene, runner, cands)
-    assert len(errors) == 1 and errors[0] < 8.0, [(c.result, c.cut, c.cues) for c in cands]
-    # the former rule (the seal pixels' centroid): no grasp point on this lug
+    assert len(errors) == 1 and errors[0] < 8.0, [(c.result, c.cues) for c in cands]
+    # the former rule (the seal pixels' centroid, no seal probability given): no grasp point on this lug
     from monitorgen.grasp import grasp_point as G
-    from monitorgen.grasp.candidate import locate
+    from monitorgen.grasp.candidate import Candidate, locate
+    from monitorgen.grasp.perceive import target_masks
 
-    t = next(t for t in __import__("monitorgen.grasp.perceive", fromlist=["target_masks"]).target_masks(
-        labels, runner.class_id, runner.part_id))
-    depth = view.sensor_depth
-    result, point, _ = locate(t, labels, view, depth, runner.stuff_ids, runner.cfg, 0.0, np.random.default_rng(1))
-    assert not isinstance(result, G.GraspPoint) or _lug_errors(scene, runner, [type(cands[0])(t, result, point)])[0] > 30
+    t = target_masks(labels, runner.class_id, runner.part_id)[0]
+    result, point, _ = locate(t, labels, view, view.sensor_depth, runner.stuff_ids, runner.cfg, 0.0,
+                              np.random.default_rng(1))
+    assert not isinstance(result, G.GraspPoint) or _lug_errors(scene, runner, [Candidate(t, result, point)])[0] > 30

@@ -125,8 +125,8 @@ class FitConfig:
     at up to 41 % held about half the time)."""
     clear_share: float = 0.08
     """A pinch that does not fit is still *clear* where its least blocked candidate has less than this share of a
-    finger's footprint too high: on the tuning seeds (101-103, scenes 0-4) the network's such pinches held 12
-    times in 16, those more blocked 2 in 37, those that fitted 9 in 14 (:attr:`.candidate.Candidate.clear`)."""
+    finger's footprint too high: on the tuning seeds (101-103, scenes 0-4, two runs) the network's such pinches
+    held 15 times in 25, those more blocked 2 in 36, those that fitted 19 in 26 (:attr:`.candidate.Candidate.clear`)."""
     exclude_distance: float = 0.005
     exclude_turn_deg: float = 8.0
     push_distance: float = 0.03
