@@ -79,6 +79,7 @@ DEFAULT_VARIANTS = [
     "old_heads=bench.legacy=heads",
     "old_relu6=bench.legacy=activations",
     "old_exact=bench.legacy=losses+heads+activations",
+    "old_roi_align=bench.legacy=roi_align",
 ]
 """``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster). The
 ``old_*`` variants run the default step on former paths (:mod:`benchmarks.legacy_step`) that an exact speed-up
