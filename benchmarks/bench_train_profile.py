@@ -132,11 +132,12 @@ def batch_from(config: TrainConfig, dataset: Path | None, seed: int = 0):
     return [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes], None, "synthetic scenes"
 
 
-BENCH_KEYS = {"bench.optimizer": ("loop", "fused"), "bench.legacy": LEGACY_PATHS, "bench.roi_backward": BACKWARDS}
+BENCH_KEYS = {"bench.optimizer": ("loop", "fused"), "bench.legacy": LEGACY_PATHS, "bench.roi_backward": BACKWARDS,
+              "bench.roi_forward": ("split", "torchvision")}
 """Overrides the benchmark itself applies (not config fields): ``bench.optimizer=loop`` steps AdamW tensor by
 tensor and clips without foreach (the engine's former step); ``bench.legacy=NAME[+NAME...]`` runs the step
 on those former paths of :mod:`benchmarks.legacy_step`; ``bench.roi_backward=NAME`` gives the RoI poolings
-that backward of :mod:`model.heads.roi_align`."""
+that backward of :mod:`model.heads.roi_align`, ``bench.roi_forward=torchvision`` their forward op unsplit."""
 
 
 def split_overrides(overrides: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -163,9 +164,9 @@ class Step:
         self.net = EfficientPPS(config.model, taxonomy=taxonomy).train()
         if weights is not None:
             self.net.load_state_dict(checkpoint.read(weights)["state_dict"])
-        if "bench.roi_backward" in (bench or {}):
-            for pool in (m for m in self.net.modules() if isinstance(m, MultiScaleRoIAlign)):
-                pool.backward = bench["bench.roi_backward"]
+        for pool in (m for m in self.net.modules() if isinstance(m, MultiScaleRoIAlign)):
+            pool.backward = (bench or {}).get("bench.roi_backward", pool.backward)
+            pool.split_forward = (bench or {}).get("bench.roi_forward", "split") == "split"
         self.net.part_loss = PartLoss(config.part_class_balance, config.part_lovasz_weight)
         self.optimizer = build_optimizer(self.net, config)
         self.foreach = (bench or {}).get("bench.optimizer") != "loop"

@@ -22,7 +22,9 @@ backwards here give the same gradient:
   gradient by construction.
 * ``"torchvision"``: torchvision's own autograd.
 
-Both orders are fixed, so training stays bit-reproducible for a seed. :class:`MultiScaleRoIAlign` is
+Both orders are fixed, so training stays bit-reproducible for a seed. With either, the forward op runs on
+channel slices in parallel threads too (``split_forward``): torchvision's forward loop computes each output
+channel from its input channel alone, so the result is torchvision's to the bit as well. :class:`MultiScaleRoIAlign` is
 torchvision's module (level assignment, scales and the forward op unchanged) with the backward its
 ``backward`` attribute names; in eval, without autograd, when tracing for export or off the CPU it is
 torchvision's module as it is. ``"channels"`` at one intra-op thread, and ``"sparse"`` for an adaptive
@@ -114,26 +116,47 @@ def bilinear_transpose(rois: Tensor, shape: tuple[int, int, int], output_size: t
                                        check_invariants=False)
 
 
+def _in_threads(channels: int, part) -> None:
+    """``part(s)`` for each of :func:`channel_slices` over torch's intra-op threads (this one and pool threads)."""
+    def untracked(s: slice) -> None:  # grad mode is per thread: off in the pool's, as autograd has it here
+        with torch.no_grad():
+            part(s)
+
+    first, *rest = channel_slices(channels, torch.get_num_threads())
+    futures = [_workers(len(rest)).submit(untracked, s) for s in rest]
+    part(first)
+    for f in futures:
+        f.result()
+
+
 class _RoIAlign(torch.autograd.Function):
-    """torchvision's RoIAlign forward; the backward ``"sparse"`` or ``"channels"`` (module docstring)."""
+    """torchvision's RoIAlign forward (on channel slices in parallel threads with ``split_forward``); the backward
+    ``"sparse"`` or ``"channels"`` (module docstring)."""
 
     @staticmethod
     def forward(ctx, features: Tensor, rois: Tensor, output_size: tuple[int, int], spatial_scale: float,
-                sampling_ratio: int, aligned: bool, backward: str) -> Tensor:
+                sampling_ratio: int, aligned: bool, backward: str, split_forward: bool) -> Tensor:
         ctx.save_for_backward(rois)
         ctx.args = (features.shape, output_size, spatial_scale, sampling_ratio, aligned, backward)
-        return torch.ops.torchvision.roi_align(features, rois, spatial_scale, output_size[0], output_size[1],
-                                               sampling_ratio, aligned)
+        op = torch.ops.torchvision.roi_align
+        if not split_forward or torch.get_num_threads() < 2 or features.shape[1] < 2:
+            return op(features, rois, spatial_scale, output_size[0], output_size[1], sampling_ratio, aligned)
+        out = features.new_empty((len(rois), features.shape[1], *output_size))
+
+        def part(s: slice) -> None:
+            out[:, s].copy_(op(features[:, s], rois, spatial_scale, output_size[0], output_size[1], sampling_ratio,
+                               aligned))
+
+        _in_threads(features.shape[1], part)
+        return out
 
     @staticmethod
     def backward(ctx, grad: Tensor):
         (rois,) = ctx.saved_tensors
         shape, output_size, spatial_scale, sampling_ratio, aligned, backward = ctx.args
-        if backward == "sparse":
-            return _sparse_backward(grad, rois, shape, output_size, spatial_scale, sampling_ratio, aligned), \
-                None, None, None, None, None, None
-        return _channels_backward(grad, rois, shape, output_size, spatial_scale, sampling_ratio, aligned), \
-            None, None, None, None, None, None
+        fn = _sparse_backward if backward == "sparse" else _channels_backward
+        return fn(grad, rois, shape, output_size, spatial_scale, sampling_ratio, aligned), \
+            None, None, None, None, None, None, None
 
 
 def _sparse_backward(grad, rois, shape, output_size, spatial_scale, sampling_ratio, aligned) -> Tensor:
@@ -155,18 +178,15 @@ def _channels_backward(grad, rois, shape, output_size, spatial_scale, sampling_r
             grad[:, s], rois, spatial_scale, output_size[0], output_size[1], batch, s.stop - s.start,
             height, width, sampling_ratio, aligned))
 
-    first, *rest = channel_slices(channels, torch.get_num_threads())
-    futures = [_workers(len(rest)).submit(part, s) for s in rest]
-    part(first)
-    for f in futures:
-        f.result()
+    _in_threads(channels, part)
     return out
 
 
 def roi_align(features: Tensor, rois: Tensor, output_size: tuple[int, int], spatial_scale: float,
-              sampling_ratio: int, aligned: bool = False, backward: str = "sparse") -> Tensor:
+              sampling_ratio: int, aligned: bool = False, backward: str = "sparse", split_forward: bool = True) -> Tensor:
     """``torchvision.ops.roi_align(features, rois, ...)`` (``rois``: K x 5, batch index first) with the
-    ``backward`` of the module docstring where autograd needs one on the CPU."""
+    ``backward`` of the module docstring where autograd needs one on the CPU, and then (``split_forward``) its
+    forward op on channel slices in parallel threads."""
     if backward not in BACKWARDS:
         raise ValueError(f"backward must be one of {', '.join(BACKWARDS)}, got {backward!r}")
     plain = (backward == "torchvision" or not features.requires_grad or not torch.is_grad_enabled()
@@ -176,7 +196,7 @@ def roi_align(features: Tensor, rois: Tensor, output_size: tuple[int, int], spat
     if plain:
         return torchvision_roi_align(features, rois, output_size, spatial_scale, sampling_ratio, aligned)
     return _RoIAlign.apply(features, rois, tuple(output_size), float(spatial_scale), sampling_ratio, aligned,
-                           backward)
+                           backward, split_forward)
 
 
 class MultiScaleRoIAlign(TorchvisionMultiScaleRoIAlign):
@@ -184,9 +204,11 @@ class MultiScaleRoIAlign(TorchvisionMultiScaleRoIAlign):
 
     Each RoI is pooled from the level torchvision's level mapper assigns it, at that level's scale, into its
     row of the result, as torchvision's pooling does; only the per-level op's backward differs (the same
-    values, computed faster). ``backward``: one of :data:`BACKWARDS`."""
+    values, computed faster). ``backward``: one of :data:`BACKWARDS`; ``split_forward``: with a backward of its
+    own, the forward op on channel slices in parallel threads."""
 
     backward: str = "sparse"
+    split_forward: bool = True
 
     def forward(self, x: dict[str, Tensor], boxes: list[Tensor], image_shapes: list[tuple[int, int]]) -> Tensor:
         if self.backward == "torchvision" or not (self.training and torch.is_grad_enabled()) or torchvision._is_tracing():
@@ -198,11 +220,11 @@ class MultiScaleRoIAlign(TorchvisionMultiScaleRoIAlign):
         rois = _convert_to_roi_format(boxes)
         if len(features) == 1:
             return roi_align(features[0], rois, self.output_size, self.scales[0], self.sampling_ratio,
-                             backward=self.backward)
+                             backward=self.backward, split_forward=self.split_forward)
         levels = self.map_levels(boxes)
         result = features[0].new_zeros((len(rois), features[0].shape[1], *self.output_size))
         for level, (feature, scale) in enumerate(zip(features, self.scales)):
             index = torch.where(levels == level)[0]
             result[index] = roi_align(feature, rois[index], self.output_size, scale, self.sampling_ratio,
-                                      backward=self.backward).to(result.dtype)
+                                      backward=self.backward, split_forward=self.split_forward).to(result.dtype)
         return result
