@@ -6,7 +6,8 @@ checkpoint, whose proposals give the mask pooling a trained network's positives)
 :mod:`benchmarks.bench_train_profile` uses records what the box and the mask pooling receive (the FPN levels,
 the sampled RoIs, the image sizes); each pooling then runs forward and backward (a fixed random output
 gradient) on fresh leaves of those levels, in the channels-last layout training gives them, with each
-``backward`` of :mod:`model.heads.roi_align` (torchvision's first), one call of each per round; the ratio
+``backward`` of :mod:`model.heads.roi_align` (torchvision's first; the other two with the forward split by
+channels, as in training), one call of each per round; the ratio
 torchvision / other is the median of per-round ratios (> 1: faster than torchvision's). Each round checks
 that the gradients equal torchvision's to the bit (and their largest difference).
 """

@@ -8,8 +8,9 @@ checks each new path against them (the same values and gradients to float tolera
 * ``heads``: the semantic and part classifiers on the concat of the trunk's maps upsampled to 1/4
   (:func:`model.heads.semantic.classify_trunk` classifies each map first and upsamples the few logits);
 * ``activations``: the backbone's ReLU6 in place in training (autograd then copies each one's input first);
-* ``roi_align``: torchvision's RoIAlign backward, one serial loop (:mod:`model.heads.roi_align` computes the
-  same gradient as one sparse-dense product).
+* ``roi_align``: torchvision's RoIAlign as it is, forward and backward each one serial loop
+  (:mod:`model.heads.roi_align` computes the same gradient as one sparse-dense product and the same forward on
+  channel slices in parallel threads).
 
 Nothing here is used by training itself.
 """
