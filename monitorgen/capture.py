@@ -23,17 +23,24 @@ Layout of OUT (see docs/capture.md)::
 from __future__ import annotations
 
 import io as _io
+import multiprocessing as mp
+import os
 import shutil
 import sys
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from importlib.metadata import version
 from pathlib import Path
 from typing import Any, Callable
 
+import mujoco
 import numpy as np
+from tqdm import tqdm
 
-from .config import CaptureConfig
+from . import __version__
+from .config import CaptureConfig, shard_indices
+from .depth_sensor import DepthLayers, simulate_depth
 from .errors import MonitorgenError
 from .formats import manifest as manifest_format
 from .formats.manifest import FORMAT as MANIFEST_FORMAT, VERSION as MANIFEST_VERSION  # noqa: F401  (re-exported)
@@ -41,7 +48,19 @@ from .formats.manifest import POSES_DIR, complete_poses, pose_id  # noqa: F401  
 from .ground_truth import compose_ground_truth, render_ground_truth  # noqa: F401  (re-exported)
 from .io import encode_image, read_json, replace_dir, write_json
 from .labels import LabelMap
+from .realism import CameraSettings, apply_camera, apply_screen_appearance, sample_camera_settings
+from .refraction import Refractor, screen_gain
+from .render import SceneRenderer, geom_alpha, intrinsics, world_T_camera
+from .scene import SceneDescription
+from .scene.builder import build_scene
+from .scene.designs import DesignSlots
+from .scene.objectset import check_same_set
+from .scene.placement import place_objects
+from .scene.surfaces import TABLETOP_KINDS, build_tabletop_scene, surface_texture
 from .taxonomy import Taxonomy
+from .textures import texture_source
+from .viewpoints import ViewpointSampler
+
 BLUE = np.array([0, 0, 255], np.uint8)
 DESIGN_STREAM = 4
 """Which child of the pose's generator draws its designs (0-2: scene, textures, noise; 3: depth sensor)."""
@@ -116,18 +135,6 @@ class PoseRenderer:
     """
 
     def __init__(self, cfg: CaptureConfig) -> None:
-        from .gl import require_mujoco
-
-        require_mujoco()  # a missing GL backend can fail as early as mujoco's import: one line, exit 2
-        from .realism import sample_camera_settings  # noqa: F401  (fail early if realism is missing)
-        from .refraction import Refractor
-        from .render import SceneRenderer
-        from .scene import SceneDescription
-        from .scene.builder import build_scene
-        from .scene.designs import DesignSlots
-        from .textures import texture_source
-        from .viewpoints import ViewpointSampler
-
         self.cfg = cfg
         self.object_set = cfg.scene.object_set()
         """The object-set file (docs/objects.md): its train models are the pool (the manifest's ``object_set``)."""
@@ -139,8 +146,6 @@ class PoseRenderer:
         th, tw = cfg.scene.texture_size
         self.textures = texture_source(cfg.texture_dir, max(th, tw))
         if cfg.cell == "tabletop":  # the tabletop cell (monitorgen.scene.surfaces): a real table, no monitor
-            from .scene.surfaces import build_tabletop_scene
-
             self.scene = build_tabletop_scene(pool, image_size=cfg.size,
                                               arm=cfg.scene.arm)
             th, tw = self.scene.screen.texture_shape[:2]
@@ -171,9 +176,6 @@ class PoseRenderer:
         return self.develop(self.draw(self.plan(index)))
 
     def plan(self, index: int) -> PosePlan:
-        from .realism import CameraSettings, apply_screen_appearance, sample_camera_settings
-        from .scene.placement import place_objects
-
         cfg = self.cfg
         scene_rng, texture_rng, noise_rng = pose_rng(cfg.seed, index).spawn(3)
         scene = self.scene
@@ -188,8 +190,6 @@ class PoseRenderer:
         sources = [("blue", "uniform:blue", self._uniform["blue"]), ("black", "uniform:black", self._uniform["black"])]
         for k in range(cfg.textures):
             if cfg.cell == "tabletop":  # the table's own surface (wood, laminate, plastic, cloth), not a picture
-                from .scene.surfaces import TABLETOP_KINDS, surface_texture
-
                 kind = TABLETOP_KINDS[int(texture_rng.integers(len(TABLETOP_KINDS)))]
                 sources.append((f"textured_{k:02d}", f"surface:{kind}",
                                 surface_texture(kind, self.scene.screen.texture_shape[0], texture_rng)))
@@ -209,8 +209,6 @@ class PoseRenderer:
         return {slot: family.sample(rng) for slot, family in enumerate(self.families) if family is not None}
 
     def draw(self, plan: PosePlan) -> PoseResult:
-        from .render import intrinsics, world_T_camera
-
         cfg = self.cfg
         scene = self.scene
         placements, view, settings = plan.placements, plan.view, plan.settings
@@ -276,8 +274,6 @@ class PoseRenderer:
                  front: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """The pose's clean frames seen through its refracting objects (:mod:`monitorgen.refraction`), the gain
         measured on its blue and black frames (flat screens, rendered anyway), and the record's summary."""
-        from .refraction import Refractor, screen_gain
-
         field = self.refractor.field(self.renderer, self.data, plan.pool or self.scene.pool, depth, front)
         textures = {stem: texture for stem, _, texture in plan.textures}
         gain = screen_gain(field, frames["blue"], frames["black"], textures["blue"], textures["black"])
@@ -291,9 +287,6 @@ class PoseRenderer:
         every frame) are those of a capture without a sensor. Specular holes come from the clean RGB frame
         (the first textured one, else the blue one).
         """
-        from .depth_sensor import DepthLayers, simulate_depth
-        from .render import geom_alpha
-
         cfg = self.cfg
         rng = pose_rng(cfg.seed, index).spawn(4)[3]
         depths, alphas = self.renderer.depth_layers(self.data, depth, front, geom_alpha(self.scene.model))
@@ -308,8 +301,6 @@ class PoseRenderer:
 
         Each frame gets its own noise stream, spawned in frame order from the pose's noise generator.
         """
-        from .realism import apply_camera
-
         if result.developed:
             return result
         if self.cfg.realism.enabled:
@@ -323,8 +314,6 @@ class PoseRenderer:
 def _upload_meshes(renderer, mesh_ids: list[int]) -> None:
     """Send the meshes the pose's designs re-shaped (pillows) to the renderer's GL context; the
     :class:`~monitorgen.render.SceneRenderer` draws through the ``mujoco.Renderer`` it holds."""
-    import mujoco  # lazy like this module's other GL-side imports (PoseRenderer checks the backend first)
-
     inner = renderer._renderer
     if inner._gl_context is not None:
         inner._gl_context.make_current()
@@ -369,11 +358,6 @@ def shard_block(cfg: CaptureConfig) -> dict[str, Any] | None:
     run, and the versions that determine the bytes (``monitorgen merge`` refuses shards that differ)."""
     if cfg.shard is None:
         return None
-    from importlib.metadata import version
-
-    from . import __version__
-    from .config import shard_indices
-
     r = shard_indices(cfg.poses, cfg.shard)
     return {"index": cfg.shard[0], "count": cfg.shard[1], "poses": [r.start, r.stop],
             "versions": {"monitorgen": __version__, "mujoco": version("mujoco"), "numpy": np.__version__,
@@ -390,8 +374,6 @@ def check_out(cfg: CaptureConfig) -> None:
     """Refuse an OUT that is a file, a non-empty folder without a capture, a capture of other arguments or
     another shard (:func:`monitorgen.formats.manifest.check_capture_out`)."""
     manifest_format.check_capture_out(cfg.out, cfg.arguments(), shard_block(cfg))
-    from .scene.objectset import check_same_set
-
     if (Path(cfg.out) / manifest_format.MANIFEST).is_file():  # same arguments: the same object-set file too
         check_same_set(read_json(Path(cfg.out) / manifest_format.MANIFEST).get("object_set"), cfg.scene.object_set(),
                        f"--out {cfg.out}")
@@ -442,8 +424,6 @@ def _pipeline(renderer: PoseRenderer, out: Path, todo: list[int], done: Callable
 
 def _worker(cfg: CaptureConfig, todo: list[int], queue) -> None:
     """A capture process of ``--workers N``: renders its share of the poses, reports each written pose."""
-    import os
-
     # One llvmpipe thread per process: N single-threaded processes beat one process with N threads.
     os.environ.setdefault("LP_NUM_THREADS", "1")
     try:
@@ -461,8 +441,6 @@ def _worker(cfg: CaptureConfig, todo: list[int], queue) -> None:
 
 def _run_workers(cfg: CaptureConfig, todo: list[int], done: Callable[[int, dict], None]) -> None:
     """Split ``todo`` round-robin over ``cfg.workers`` spawned processes; the parent writes the manifest."""
-    import multiprocessing as mp
-
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     shares = [todo[k:: cfg.workers] for k in range(cfg.workers)]
@@ -497,8 +475,6 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
     Every check that can fail on the user's input runs before the first byte is written: arguments, the
     texture folder, OUT, the GL backend.
     """
-    from tqdm import tqdm
-
     if on_pose is not None and cfg.workers != 1:
         raise ValueError("on_pose needs workers=1 (the poses live in other processes otherwise)")
     cfg.validate()
@@ -509,8 +485,6 @@ def run_capture(cfg: CaptureConfig, on_pose: Callable[[int, PoseResult], None] |
         (out / POSES_DIR).mkdir(parents=True, exist_ok=True)
         for stale in (out / POSES_DIR).glob(".pose_*.tmp"):
             shutil.rmtree(stale)  # a pose in flight when the last run was killed
-        from .config import shard_indices
-
         indices = shard_indices(cfg.poses, cfg.shard)  # all poses unless --shard
         records = {i: r for i, r in complete_poses(out, cfg.poses).items() if i in indices}
         write_manifest(out, cfg, records, renderer.taxonomy)

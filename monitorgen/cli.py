@@ -2,16 +2,24 @@
 config and hands it to the component that does the work.
 
 Errors a user can cause surface as ``Error: <one line>`` and exit status 2 (see :mod:`monitorgen.errors`).
+
+Imports: each command imports the job it runs in its own body, so that ``--help`` and a command that never
+renders load neither MuJoCo nor torch (a job module imports them at its top). A command whose job starts
+MuJoCo calls :func:`monitorgen.gl.require_mujoco` before that import: a GL backend that fails as mujoco is
+imported is then one ``Error:`` line, exit status 2.
 """
 
 from __future__ import annotations
 
+import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import click
 
 from .errors import MonitorgenError
+from .gl import require_mujoco
 
 
 class _Group(click.Group):
@@ -97,6 +105,7 @@ _SEED = click.option("--seed", type=int, default=0, show_default=True, help="See
 def capture(out, poses, textures, size, seed, overlap, texture_dir, clean, refraction, per_pose, distance, elevation,
             azimuth, no_shadows, workers, arm, shard, depth_sensor, cell, objects_file, objects_set):
     """Render blue, black and textured frames with exact ground truth from a robot flange camera."""
+    require_mujoco()
     from .capture import run_capture
     from .config import CaptureConfig, SceneConfig, ViewpointConfig, parse_shard
     from .depth_sensor import sensor_model
@@ -259,6 +268,7 @@ def preview(dataset_dir, out, images, split):
 def objects(objects_file, sheet, size, seed):
     """Check the object-set FILE (a path, or a name of scenes/objects/) and print its taxonomy, models, rest
     poses and sizes."""
+    require_mujoco()  # the object set's models are compiled by MuJoCo
     from .object_report import SheetConfig, describe, view_line, write_sheet
     from .scene.objectset import load_object_set
 
@@ -358,6 +368,7 @@ def seeds(evals, testset, markdown_out):
               help="Short for --objects scenes/objects/NAME.toml.")
 def testsets(out, images, size, seed, sets, clean, refraction, objects_file, objects_set):
     """Render the test sets D1-D4 (tabletop and drawer, no monitor) with the simulator's exact labels."""
+    require_mujoco()
     from .realism import RealismConfig
     from .testsets import TestSetsConfig, run_testsets
 
@@ -396,8 +407,7 @@ def testsets(out, images, size, seed, sets, clean, refraction, objects_file, obj
 @click.option("--no-gif", is_flag=True, help="Skip the animated GIF of the first pose.")
 def grasp(out, checkpoint, perception, scene_kind, depth, poses, seed, trials, size, fusion, clean, no_train, no_gif):
     """Pick every transfusion bag by its lug, opposite the predicted seal, in POSES scenes; report."""
-    from dataclasses import replace
-
+    require_mujoco()
     from .grasp.run import GraspConfig, run_grasp
     from .grasp.scene import GraspSceneConfig
     from .grasp.trial import TrialConfig
@@ -451,8 +461,6 @@ def composite(dataset_dir, out, count, seed, objects, overlap):
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def train(dataset_dir, out, config_file, overrides, resume, no_progress):
     """Train EfficientPPS on a dataset's train split, validating on its val split (torchrun-ready)."""
-    import os
-
     from model.engine.loop import train as run_training
 
     result = run_training(dataset_dir, out, config_file, overrides, resume, progress=not no_progress)

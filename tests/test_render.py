@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -162,11 +167,6 @@ def test_gl_error_message_names_the_libraries(monkeypatch):
 
 def test_a_missing_gl_backend_is_one_line_and_exit_2(tmp_path):
     """MUJOCO_GL=osmesa: where libOSMesa is installed the capture runs; where not, one line names it."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
     out = tmp_path / "cap"
     env = {**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
     proc = subprocess.run([sys.executable, "-m", "monitorgen.cli", "capture", "--out", str(out), "--poses", "1",
@@ -178,6 +178,19 @@ def test_a_missing_gl_backend_is_one_line_and_exit_2(tmp_path):
         lines = [line for line in proc.stderr.splitlines() if line.startswith("Error:") or "Traceback" in line]
         assert proc.returncode == 2 and len(lines) == 1 and "libosmesa6" in lines[0], proc.stderr
         assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [["capture", "--poses", "1"], ["testsets", "--images", "1"]])
+def test_a_gl_backend_that_fails_at_mujocos_import_is_one_line_and_exit_2(tmp_path, command):
+    """A MUJOCO_GL naming no backend makes ``import mujoco`` raise: the job says so in one line, writes nothing."""
+    out = tmp_path / "out"
+    env = {**os.environ, "MUJOCO_GL": "nonexistent-backend"}
+    proc = subprocess.run([sys.executable, "-m", "monitorgen.cli", *command, "--out", str(out)], env=env,
+                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("Error: ") and len(proc.stderr.splitlines()) == 1, proc.stderr
+    assert "MUJOCO_GL=nonexistent-backend" in proc.stderr and "libegl1" in proc.stderr
+    assert not out.exists()
 
 
 def test_segmentation_ids_are_geoms(rig):
@@ -195,11 +208,6 @@ def test_a_process_can_render_first_and_import_torchvision_after(backend):
     LLVM) once crashed the process with a segmentation fault; ``import monitorgen`` now loads Triton first.
     A fresh process, since this test's own process imported torch long before. Where libOSMesa is not
     installed, the osmesa run must end in an ordinary error that names OSMesa (exit 1), never a crash."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
     script = (
         "import monitorgen, sys\n"
         "from monitorgen.scene import SceneDescription\n"
