@@ -29,7 +29,26 @@ import time
 from pathlib import Path
 
 import click
+import cv2
 import numpy as np
+import torch
+
+from model.engine.loop import train
+from model.engine.run_folder import RunPaths, read_scores
+from model.train_config import load_config
+
+from .capture import run_capture
+from .config import CaptureConfig
+from .dataset import DatasetConfig, build_dataset
+from .errors import MonitorgenError
+from .evaluate import COLUMNS, EvaluateConfig, evaluate
+from .io import read_image, read_json, write_image, write_json
+from .labels import LabelMap, overlay
+from .preview import write_preview
+from .quality import format_table, run_quality
+from .realism import RealismConfig
+from .sheet import contact_sheet
+from .testsets import TestSetsConfig, run_testsets
 
 DEMO_POSES = 8
 DEMO_TEXTURES = 4
@@ -48,10 +67,6 @@ thread's whole demo is ~231 CPU-s; steps timed interleaved on a loaded 2-core ma
 def demo_capture(out: Path, poses: int = DEMO_POSES, textures: int = DEMO_TEXTURES, size: int = DEMO_SIZE,
                  seed: int = 0, clean: bool = False, progress: bool = True) -> Path:
     """Capture ``poses`` poses into ``out`` (resumes if it is there already) and return ``out``."""
-    from .capture import run_capture
-    from .config import CaptureConfig
-    from .realism import RealismConfig
-
     cfg = CaptureConfig(out=out, poses=poses, textures=textures, size=size, seed=seed,
                         realism=RealismConfig(enabled=not clean), progress=progress)
     run_capture(cfg)
@@ -61,12 +76,6 @@ def demo_capture(out: Path, poses: int = DEMO_POSES, textures: int = DEMO_TEXTUR
 def pose_contact_sheet(capture: Path, path: Path, pose_index: int = 0, max_textured: int = 4) -> Path:
     """Write a contact sheet of one pose: blue, black, textured frames, then the ground truth overlays
     (semantic, instance, part on the blue frame) and the depth map. Returns ``path``."""
-    import cv2
-
-    from .io import read_image, read_json, write_image
-    from .labels import LabelMap, overlay
-    from .sheet import contact_sheet
-
     manifest = read_json(capture / "manifest.json")
     pose = manifest["poses"][pose_index]
     blue = read_image(capture / pose["blue"])
@@ -86,9 +95,6 @@ def pose_contact_sheet(capture: Path, path: Path, pose_index: int = 0, max_textu
 
 def demo_dataset(capture: Path, out: Path, progress: bool = True):
     """Auto-label ``capture`` into the training set ``out``; returns (mask report, quality report)."""
-    from .dataset import DatasetConfig, build_dataset
-    from .quality import run_quality
-
     report = build_dataset(DatasetConfig(capture, out), progress=progress)
     return report, run_quality(out)
 
@@ -105,10 +111,6 @@ def demo_train(dataset: Path, run: Path, config_path: Path = DEMO_CONFIG, progre
     the same inputs and a finished run -> reused; an unfinished one -> resumed (``--resume``); other inputs ->
     the run folder is removed and trained anew (as ``make train`` does when its inputs changed).
     """
-    from model.engine.loop import train
-    from model.engine.run_folder import RunPaths, read_scores
-    from model.train_config import load_config
-
     config = load_config(config_path)  # one-line error for a bad file, before anything is written
     stamp = {"config": config.to_toml(), "dataset_json_sha256": _sha256(Path(dataset) / "dataset.json")}
     stamp_path = run.parent / f"{run.name}.inputs.json"
@@ -121,8 +123,6 @@ def demo_train(dataset: Path, run: Path, config_path: Path = DEMO_CONFIG, progre
         scores = read_scores(run)
         if scores.get("complete"):
             return scores, True
-    from .io import write_json
-
     write_json(stamp_path, stamp)
     return train(dataset, run, config_path, resume=True, progress=progress), False
 
@@ -131,8 +131,6 @@ def demo_testsets(out: Path, images: int = DEMO_TEST_IMAGES, size: int = DEMO_TE
                   progress: bool = True):
     """The test sets D1-D4 with ``images`` images each at ``size`` px (:func:`monitorgen.testsets.run_testsets`;
     resumes). Returns its list of :class:`~monitorgen.testsets.SetSummary`."""
-    from .testsets import TestSetsConfig, run_testsets
-
     return run_testsets(TestSetsConfig(out=out, images=images, size=size, seed=seed, progress=progress))
 
 
@@ -140,8 +138,6 @@ def demo_evaluate(testsets: Path, checkpoint: Path, out: Path, pictures: int = D
                   progress: bool = True) -> dict:
     """Every fusion variant of ``checkpoint`` on the test sets, PartPQ / PQ and the Figure-7 sheets
     (:func:`monitorgen.evaluate.evaluate`; reuses its stored predictions of the same checkpoint)."""
-    from .evaluate import EvaluateConfig, evaluate
-
     return evaluate(EvaluateConfig(testset=testsets, out=out, checkpoint=checkpoint, pictures=pictures,
                                    progress=progress))
 
@@ -155,8 +151,6 @@ def _f(v, digits: int = 1) -> str:
 
 def format_training(run: Path, scores: dict, config_path: Path) -> str:
     """The training's summary: size, speed, and each validation's scores (from RUN/log.csv)."""
-    from model.train_config import load_config
-
     c = load_config(config_path)
     lines = [f"training ({config_path.name}: {c.model.input_size} px, {c.epochs} epochs of batch {c.batch_size}, "
              f"{'pretrained ' if c.model.pretrained else ''}{c.model.backbone}): {scores['step']} steps, "
@@ -178,8 +172,6 @@ def format_training(run: Path, scores: dict, config_path: Path) -> str:
 
 def format_results(results: dict, images: dict[str, int]) -> str:
     """Table 1's layout, compact: PartPQ per class and total, then PQ total, per test set and fusion variant."""
-    from .evaluate import COLUMNS
-
     head = f"{'set (images)':<12} {'variant':<7} " + " ".join(f"{c:>15}" for c in COLUMNS) + f" {'PQ total':>9}"
     lines = ["PartPQ (Table 1's layout) on the demo's test sets, every fusion variant:", head]
     for name, per in results.items():
@@ -231,17 +223,9 @@ class Clock:
 def main(out: Path, poses: int, textures: int, size: int, pose_index: int, config_path: Path, test_images: int,
          test_size: int, threads: int) -> None:
     """Capture a few poses, auto-label them, train the network for a few minutes, score it on D1-D4."""
-    import torch
-
-    from .errors import MonitorgenError
-
     torch.set_num_threads(threads)  # whatever OMP_NUM_THREADS says (the Makefile exports 2 for make test)
     clock = Clock()
     try:
-        from model.train_config import load_config
-
-        from .testsets import TestSetsConfig
-
         load_config(config_path)  # bad arguments: one line before anything is written
         TestSetsConfig(out=out / "testsets", images=test_images, size=test_size).validate()
         capture = demo_capture(out / "capture", poses=poses, textures=textures, size=size)
@@ -249,9 +233,6 @@ def main(out: Path, poses: int, textures: int, size: int, pose_index: int, confi
         clock.lap("capture + contact sheet")
         dataset = out / "dataset"
         mask_report, quality = demo_dataset(capture, dataset)
-        from .preview import write_preview
-        from .quality import format_table
-
         preview = write_preview(dataset, out / "dataset_preview.png")
         clock.lap("mask + quality + preview")
         click.echo("\nlabel quality of the auto-labels against the simulator's ground truth:")
