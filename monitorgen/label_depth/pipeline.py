@@ -24,19 +24,26 @@ One pose (:func:`label_pose`), the paper's three steps plus two of ours, marked 
 from __future__ import annotations
 
 import dataclasses
+import json
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
+from sklearn.cluster import DBSCAN
+from tqdm import tqdm
 
 from .. import labels as L
 from ..errors import MonitorgenError
 from ..formats import dataset as D
 from ..formats.manifest import manifest_taxonomy, read_manifest, too_many_instances
 from ..geometry import project, unit_quat_matrix
+from ..io import read_json, write_json
 from ..mask.placed import PlacedObject
+from ..mask.spec import check_spec, default_spec
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import steps as S
 from .pointcloud import from_depth
@@ -86,15 +93,11 @@ def part_rules(taxonomy: Taxonomy | None = None, spec=None) -> tuple[dict[int, t
     be read. Returns (rules by class id, where they came from)."""
     tax = taxonomy or default_taxonomy()
     if spec is not None:
-        from ..mask.spec import check_spec
-
         spec = check_spec(spec, tax)
     else:
         try:
-            from ..mask.spec import check_spec, default_spec
-
             spec = default_spec()
-        except Exception:  # the spec module is optional for this stage: our own thresholds then
+        except Exception:  # the packaged spec cannot be read: our own thresholds then
             if not tax.same_ids(default_taxonomy()):
                 return {}, "none (no part spec for this object set)"
             return FALLBACK_RULES, "fallback thresholds (monitorgen.label_depth.pipeline.FALLBACK_RULES)"
@@ -184,8 +187,6 @@ def _spec_info(source: str, spec=None) -> dict[str, str]:
     if spec is not None:
         return {"name": spec.name, "source": spec.source, "sha256": spec.sha256}
     try:
-        from ..mask.spec import default_spec
-
         spec = default_spec()
         return {"name": spec.name, "source": spec.source, "sha256": spec.sha256}
     except Exception:
@@ -202,8 +203,6 @@ class PoseLabels:
 
 def _footprints(placed: list[dict], K: np.ndarray, world_T_camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Label image of the placed objects' projected bounding boxes (index + 1; 0 = none; later on top)."""
-    import cv2
-
     feet = np.zeros(shape, np.int32)
     for i, rec in enumerate(placed):
         obj = PlacedObject.from_manifest(rec)
@@ -223,8 +222,6 @@ def _object_frame(rec: dict, points: np.ndarray) -> np.ndarray:
 def label_parts(colours: np.ndarray, points: np.ndarray, placed: dict, rules: tuple[PartRule, ...],
                 tolerance: float, opaque_saturation: int = 60, opaque_value: int = 150) -> np.ndarray:
     """Part id per point of one object (0 where no rule claims it), rules in order."""
-    from sklearn.cluster import DBSCAN
-
     out = np.zeros(len(points), np.uint8)
     free = np.ones(len(points), bool)
     local = None
@@ -261,8 +258,6 @@ def finish_parts(part: np.ndarray, region: np.ndarray, rules: tuple[PartRule, ..
     outline, within the object) and ``grow_mm`` (a growth into the rest part by ``grow_m * px_per_m`` pixels).
     The spec's ``grow_px`` grows to the half-opacity line, which needs the blue/black pair: not applied (as a
     plain 3 px growth it took the seal from 0.670 to 0.643 on seed 100)."""
-    import cv2
-
     for rule in rules:
         if rule.rest or not (rule.fill_holes or rule.grow_m > 0):
             continue
@@ -282,8 +277,6 @@ def label_pose(depth: np.ndarray, rgb: np.ndarray, K: np.ndarray, world_T_camera
                cfg: LabelDepthConfig, rng: np.random.Generator,
                rules: dict[int, tuple[PartRule, ...]] | None = None, taxonomy: Taxonomy | None = None) -> PoseLabels:
     """Variant A's labels of one pose (see the module docstring); ids from ``taxonomy`` (the capture's)."""
-    import cv2
-
     shape = depth.shape
     scale = shape[0] / 480.0
     tax = taxonomy or default_taxonomy()
@@ -354,7 +347,6 @@ def label_pose(depth: np.ndarray, rgb: np.ndarray, K: np.ndarray, world_T_camera
                 part[grown] = rest[0]
         instances.append({"instance": int(rec["instance"]), "class_id": cid, "pixels": int(region.sum()),
                           "points": int(mine.sum())})
-    del cv2
     return PoseLabels(L.LabelMap(semantic, instance, part), instances, dropped, len(cloud))
 
 
@@ -417,12 +409,6 @@ def build_label_dataset(capture: Path, out: Path, cfg: LabelDepthConfig, strict:
     """Label every pose of a tabletop capture into ``out`` (resuming); returns the report. ``parts``: a part
     spec (:class:`monitorgen.mask.spec.PartSpecs`, ``--parts FILE``) for the capture's object set, checked
     against its taxonomy before anything is written; default: the packaged one."""
-    import json
-
-    from tqdm import tqdm
-
-    from ..io import read_json, write_json
-
     PoseSkipped = D.PoseSkipped
     capture, out = Path(capture), Path(out)
     manifest = read_manifest(capture)
@@ -462,8 +448,6 @@ def build_label_dataset(capture: Path, out: Path, cfg: LabelDepthConfig, strict:
         report.done += 1
     if not records:
         if created:  # a run that labels nothing leaves nothing behind
-            import shutil
-
             shutil.rmtree(out)
         why = f" (first: {report.skipped[0][1]})" if report.skipped else ""
         raise MonitorgenError(f"{capture}: no pose could be labelled{why}")

@@ -36,6 +36,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy import ndimage
+from sklearn.cluster import DBSCAN
+from sklearn.linear_model import LinearRegression, RANSACRegressor
+from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
 
 TABLE_CLUSTER = -1
 
@@ -45,8 +49,6 @@ TABLE_CLUSTER = -1
 
 def _grid_minimum(xy: np.ndarray, z: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     """(surface, cell index per point): the lowest z per cell, empty cells filled from the nearest filled one."""
-    from scipy import ndimage
-
     ij = np.floor((xy - xy.min(axis=0)) / cell).astype(np.int64)
     shape = tuple(ij.max(axis=0) + 1)
     flat = ij[:, 0] * shape[1] + ij[:, 1]
@@ -69,8 +71,6 @@ def progressive_morphological_filter(points: np.ndarray, cell: float = 0.004, ma
     (wider than the widest object, so every object is opened away at some k). ``slope`` is the terrain slope
     the threshold allows (a table is flat: small).
     """
-    from scipy import ndimage
-
     if len(points) == 0:
         return np.zeros(0, bool)
     surface, flat = _grid_minimum(points[:, :2], points[:, 2], cell)
@@ -95,8 +95,6 @@ def progressive_morphological_filter(points: np.ndarray, cell: float = 0.004, ma
 def fit_table_plane(points: np.ndarray, threshold: float = 0.002, max_points: int = 20000,
                     rng: np.random.Generator | None = None) -> np.ndarray:
     """RANSAC fit of ``z = a x + b y + c`` to ``points`` (scikit-learn); returns ``(a, b, c)``."""
-    from sklearn.linear_model import LinearRegression, RANSACRegressor
-
     rng = rng if rng is not None else np.random.default_rng(0)
     if len(points) < 3:
         raise ValueError("a plane needs at least three points")
@@ -118,9 +116,6 @@ def height_above_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
 def euclidean_clusters(points: np.ndarray, objects: np.ndarray, height: np.ndarray, tolerance: float = 0.006,
                        min_points: int = 30, core_height: float = 0.005) -> np.ndarray:
     """Cluster id per point (0, 1, ...; :data:`TABLE_CLUSTER` for table and noise), see the module docstring."""
-    from sklearn.cluster import DBSCAN
-    from sklearn.neighbors import NearestNeighbors
-
     out = np.full(len(points), TABLE_CLUSTER, np.int64)
     core = objects & (height > core_height)
     idx = np.nonzero(core)[0]
@@ -168,8 +163,6 @@ def knn_pixel_labels(uv: np.ndarray, labels: np.ndarray, shape: tuple[int, int],
     pixel, or the ``True`` pixels of ``query``; the others are 0) takes the majority label of its ``k``
     nearest projected points (ties: the smallest label). Returns an int64 H x W image.
     """
-    from sklearn.neighbors import KNeighborsClassifier
-
     h, w = shape
     out = np.zeros(shape, np.int64)
     if len(uv) == 0:
