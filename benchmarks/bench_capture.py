@@ -12,6 +12,7 @@ realism, ground-truth composition, PNG encoding and the atomic writes, the manif
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -23,7 +24,17 @@ import time
 from pathlib import Path
 
 import monitorgen  # noqa: F401  (MUJOCO_GL before mujoco)
+import mujoco
+import numpy as np
+
 from benchmarks.results import write_results
+from monitorgen.capture import run_capture
+from monitorgen.config import CaptureConfig, SceneConfig
+from monitorgen.realism import RealismConfig
+from monitorgen.render import SceneRenderer
+from monitorgen.scene import SceneDescription
+from monitorgen.scene.builder import build_scene
+from monitorgen.scene.objectset import load_object_set
 
 POSES = int(os.environ.get("BENCH_CAPTURE_POSES", "6"))
 SIZE = int(os.environ.get("BENCH_CAPTURE_SIZE", "480"))
@@ -32,10 +43,6 @@ REPEATS = 3
 
 
 def _capture(out: Path, clean: bool, shadows: bool = True, workers: int = 1):
-    from monitorgen.capture import run_capture
-    from monitorgen.config import CaptureConfig, SceneConfig
-    from monitorgen.realism import RealismConfig
-
     if out.exists():
         shutil.rmtree(out)
     poses = []
@@ -48,14 +55,6 @@ def _capture(out: Path, clean: bool, shadows: bool = True, workers: int = 1):
 
 def _bare_loop(cfg, poses) -> tuple[float, int]:
     """Seconds and RGB frames of the bare MuJoCo loop over the same poses (model built as the capture does)."""
-    import mujoco
-    import numpy as np
-
-    from monitorgen.render import SceneRenderer
-    from monitorgen.scene import SceneDescription
-    from monitorgen.scene.builder import build_scene
-    from monitorgen.scene.objectset import load_object_set
-
     pool = load_object_set("default").train_pool()
     scene = build_scene(SceneDescription(pool=pool, texture_size=cfg.scene.texture_size,
                                          image_size=cfg.size))
@@ -151,8 +150,6 @@ def _mask_figures(capture: Path) -> dict:
 
 
 def dataclass_replace_shadows(cfg, shadows: bool):
-    import dataclasses
-
     return dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, shadows=shadows))
 
 

@@ -5,11 +5,15 @@ cost per textured frame; baseline in the same run: one 3 x 3 closing + findConto
 timings (so no library can borrow a second core); the affinity is restored afterwards. Every pose of a
 fresh 2-pose capture is timed (median of 7 runs each, after a warm-up) and the median over poses printed,
 with the slowest pose beside it.
+
+Every monitorgen import sits inside the function that needs it: ``--code-root DIR`` times the monitorgen
+package found in DIR (an older commit's), which must come first on ``sys.path`` before anything imports it.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -180,8 +184,6 @@ if __name__ == "__main__":
     # python -m benchmarks.bench_mask CAPTURE... [--code-root DIR]: ms per pose over whole captures; with
     # --code-root, the monitorgen package found in DIR is timed instead (e.g. an older commit's, from
     # `git archive <commit> monitorgen | tar -x -C DIR`), so two versions can be timed in one session.
-    import sys
-
     args = sys.argv[1:]
     if args and args[0] == "--opacity-sweep":  # --opacity-sweep ROOT SIZE SEED...
         cv2.setNumThreads(1)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -21,8 +22,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from benchmarks.bench_train import CONFIGS, _step_fn
 from benchmarks.results import write_results
 from benchmarks.timing import median_seconds, rounds
+from model import EfficientPPS
+from model.backbone import Backbone
+from model.data import image_tensor
+from model.export import checkpoint
+from model.export.onnx_export import export_network
+from model.export.onnx_runtime import OnnxEfficientPPS
+from model.heads.semantic import classify
+from model.train_config import load_config
+from monitorgen.config import CaptureConfig
+from monitorgen.io import read_image, read_json
 
 SIZE = 480
 THREADS = 2
@@ -36,9 +48,6 @@ def _params(module: torch.nn.Module) -> float:
 
 
 def main() -> None:
-    from model import EfficientPPS
-    from model.backbone import Backbone
-
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
     net = EfficientPPS().eval()
@@ -120,60 +129,27 @@ def _run_child(name: str) -> dict:
 
 
 def train_child() -> None:
-    """Training throughput: median of 3 steps (after 1) of batch 2 synthetic 480 x 480 scenes, default network.
+    """Training throughput: median of 3 steps (after 1) of the training room's benchmark step
+    (``benchmarks.bench_train._step_fn``) of the shipped default config (configs/default.toml: the engine's
+    optimiser, that config's input size and batch).
 
     The step is forward (all seven losses) + backward + AdamW, as ``model.engine.loop`` does per step; the peak
-    resident set is this process's (network, optimiser state, activations of one batch). Where the training
-    room's benchmark exists (``benchmarks.bench_train._step_fn``), its step of the shipped default config
-    (configs/default.toml: the engine's optimiser, that config's input size and batch) is timed instead.
+    resident set is this process's (network, optimiser state, activations of one batch).
     """
-    import resource
-
-    from model import EfficientPPS
-    from model.synthetic import synthetic_scene
-    from model.targets import targets_from_label_map
-
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
-    try:
-        from benchmarks.bench_train import CONFIGS, _step_fn
-        from model.train_config import load_config
-    except ImportError:
-        pass
-    else:
-        config = load_config(CONFIGS / "default.toml")
-        seconds = median_seconds(_step_fn(config, torch.device("cpu")), repeats=3, warmup=1)
-        print(json.dumps({"step_ms": 1000 * seconds, "images_per_s": config.batch_size / seconds,
-                          "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                          "config": f"configs/default.toml ({config.model.input_size} px, batch {config.batch_size}, "
-                                    "benchmarks.bench_train's step)"}))
-        return
-    rng = np.random.default_rng(0)
-    scenes = [synthetic_scene(rng, SIZE, SIZE) for _ in range(2)]
-    images = [s[0] for s in scenes]
-    targets = [targets_from_label_map(s[1]) for s in scenes]
-    train_net = EfficientPPS().train()
-    optimiser = torch.optim.AdamW([p for p in train_net.parameters() if p.requires_grad], lr=1e-4)
-
-    def step() -> None:
-        loss = sum(train_net(images, targets).values())
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-
-    seconds = median_seconds(step, repeats=3, warmup=1)
-    print(json.dumps({"step_ms": 1000 * seconds, "images_per_s": 2 / seconds,
+    config = load_config(CONFIGS / "default.toml")
+    seconds = median_seconds(_step_fn(config, torch.device("cpu")), repeats=3, warmup=1)
+    print(json.dumps({"step_ms": 1000 * seconds, "images_per_s": config.batch_size / seconds,
                       "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                      "config": f"default network, {SIZE} px, batch 2, AdamW"}))
+                      "config": f"configs/default.toml ({config.model.input_size} px, batch {config.batch_size}, "
+                                "benchmarks.bench_train's step)"}))
 
 
 def profile_rows(repeats: int = 7) -> dict:
     """Where the time of one full M_P output goes (torch, BN folded, 2 threads; medians over ``repeats`` of each
     stage, timed one after the other on one D1 image or capture frame), with every detection fused (the worst
     case: untrained heads give the 20 detections ``box_detections_per_img`` allows)."""
-    from model import EfficientPPS
-    from model.data import image_tensor
-
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
     net = EfficientPPS(instance_score_thresh=0.0).eval().fold_backbone_batch_norm()
@@ -208,22 +184,19 @@ def profile_rows(repeats: int = 7) -> dict:
 
 
 def _dense_heads(net, pyramid):
-    from model.heads.semantic import classify
-
     features, size = net.semantic_head.features(pyramid)
     return classify(net.semantic_head.classifier, features, size), net.part_head(features, size)
 
 
 def bench_images(limit: int = AGREEMENT_IMAGES) -> tuple[list[np.ndarray], str]:
     """D1's images when the test sets exist, else the textured frames of a fresh 480 x 480 capture (seed 21)."""
-    from monitorgen.io import read_image, read_json
-
     if (D1 / "dataset.json").is_file():
         meta = read_json(D1 / "dataset.json")
         files = [D1 / im["file"] for im in meta["images"]][:limit]
         return [read_image(f) for f in files], f"{len(files)} images of {D1}"
+    # Not at the top: train_child's fresh process measures the training's peak memory, which MuJoCo and its
+    # GL libraries would raise by about 50 MB.
     from monitorgen.capture import run_capture
-    from monitorgen.config import CaptureConfig
 
     with tempfile.TemporaryDirectory() as tmp:
         cap = Path(tmp) / "cap"
@@ -241,12 +214,6 @@ def onnx_rows(checkpoint_path: Path | None = None) -> dict:
     share of pixels with equal semantic, instance and part ids over all the images; logits: the largest
     absolute difference of the graph's semantic/part logits from torch's.
     """
-    from model import EfficientPPS
-    from model.data import image_tensor
-    from model.export import checkpoint
-    from model.export.onnx_export import export_network
-    from model.export.onnx_runtime import OnnxEfficientPPS
-
     torch.set_num_threads(THREADS)
     if checkpoint_path is None:
         torch.manual_seed(0)
