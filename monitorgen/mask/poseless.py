@@ -183,7 +183,8 @@ side of the frame that the outline runs along (:func:`_frame_cut_ends`)."""
 class EndCue:
     """Which cue decided the end of an object's box (pass 5): ``"key"`` (the part's colour key), ``"frame"``
     (the key out of view and one end cut by the frame), ``"opacity"`` (a keyless part's most opaque
-    pixels), or ``"none"`` (no cue: the outline's arbitrary sign)."""
+    pixels), or ``"none"`` (no cue: the outline's arbitrary sign). ``box``: the box's instance number, its
+    object's id in the label PNGs' G channel (a per-instance flag of the labels)."""
 
     box: int
     class_name: str
