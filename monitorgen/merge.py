@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from .config import shard_indices
 from .errors import MonitorgenError
 from .formats.manifest import MANIFEST, POSES_DIR, is_manifest, pose_id
@@ -131,8 +133,6 @@ def merge_shards(paths: list[Path], out: Path, link: bool = False, progress: boo
     for s in shards:
         if s.path.resolve() == out.resolve():
             raise MonitorgenError(f"--out {out}: is one of the shards")
-    from tqdm import tqdm
-
     copy = os.link if link else shutil.copyfile
     tmp = out.parent / f".{out.name}.merge.tmp"
     if tmp.exists():

@@ -27,14 +27,16 @@ from . import labels as L
 from .capture import BLACK, BLUE, screen_crop
 from .config import ViewpointConfig
 from .errors import MonitorgenError
-from .gl import require_mujoco
 from .ground_truth import render_ground_truth
 from .io import write_image
+from .render import SceneRenderer
+from .scene.builder import build_scene
 from .scene.description import IDENTITY, GeomPart, ObjectAsset, Placement, SceneDescription
 from .scene.objectset import ObjectSet
 from .sheet import contact_sheet, legend_tile
 from .taxonomy import Taxonomy
 from .textures import texture_source
+from .viewpoints import ViewpointSampler, cap_position, frame_on_screen, look_at
 
 MM = 1000.0
 ELEVATIONS = (65.0, 75.0, 90.0)
@@ -170,8 +172,6 @@ def _view(sampler, asset: ObjectAsset, fill: float) -> tuple[np.ndarray, float]:
     """Arm joints putting the flange camera on the robot's side of the object (at the screen centre), looking
     at its middle from the lowest of :data:`ELEVATIONS` whose frame lies on the screen, its bounding sphere
     spanning ``fill`` of the frame (farther where the arm cannot reach or would be in view)."""
-    from .viewpoints import cap_position, frame_on_screen, look_at  # import mujoco (checked before)
-
     scene = sampler.scene
     rest = asset.rest_geometry(0 if asset.rests else -1)
     target = scene.screen.centre + np.array([0.0, 0.0, rest.height / 2])
@@ -201,11 +201,6 @@ def _placement(scene, slot: int, asset: ObjectAsset) -> Placement:
 
 def render_sheet(objects: ObjectSet, cfg: SheetConfig = SheetConfig()) -> list[ModelView]:
     """Each model of ``objects`` (:func:`sheet_models`) rendered alone on the monitor, with its ground truth."""
-    require_mujoco()  # mujoco can fail on a missing GL backend as early as its import: one line, exit 2
-    from .render import SceneRenderer  # these three import mujoco, so after the check
-    from .scene.builder import build_scene
-    from .viewpoints import ViewpointSampler
-
     pool = tuple(sheet_models(objects))
     description = SceneDescription(pool=pool, image_size=cfg.size)
     scene = build_scene(description)

@@ -53,10 +53,12 @@ times faster than ``Generator.standard_normal`` and still drawn from the generat
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from statistics import NormalDist
 from typing import Any
 
@@ -64,6 +66,9 @@ import cv2
 import numpy as np
 
 from .errors import MonitorgenError
+from .io import write_image
+from .sheet import contact_sheet
+from .textures import generate_texture
 
 _F32 = np.float32
 _ENCODE_LEVELS = 16384
@@ -378,13 +383,6 @@ def apply_camera(image: np.ndarray, settings: CameraSettings, rng: np.random.Gen
 def _main(argv: list[str] | None = None) -> int:
     """``python -m monitorgen.realism --out realism.jpg``: blue, black and textured screens of a few poses,
     through the screen appearance and the camera (a picture of what this module does)."""
-    import argparse
-    from pathlib import Path
-
-    from .io import write_image
-    from .sheet import contact_sheet
-    from .textures import generate_texture
-
     parser = argparse.ArgumentParser(description=_main.__doc__)
     parser.add_argument("--out", type=Path, default=Path("realism_examples.jpg"))
     parser.add_argument("--poses", type=int, default=3)

@@ -139,18 +139,16 @@ class SceneRenderer(RenderPasses):
         Renders a uniform grey texture with emission 0 and white material from a free camera 0.4 m above
         the centre (the headlight then falls as in a top view) and reads the centre pixel: grey * L_ref.
         """
-        import mujoco as mj
-
         m = self.scene.screen.material_id
         saved = self.model.mat_rgba[m].copy(), float(self.model.mat_emission[m])
-        data = mj.MjData(self.model)
+        data = mujoco.MjData(self.model)
         self.scene.pose_scene(data, np.zeros(len(self.scene.arm_qpos_adr)), [])
         # Fold the arm out of the way: its shadow must not fall on the centre.
         data.qpos[self.scene.arm_qpos_adr] = (np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0, 0.0)
-        mj.mj_kinematics(self.model, data)
-        mj.mj_camlight(self.model, data)
-        camera = mj.MjvCamera()
-        camera.type = mj.mjtCamera.mjCAMERA_FREE
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_camlight(self.model, data)
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         camera.lookat[:] = self.scene.screen.centre
         camera.distance, camera.elevation, camera.azimuth = 0.4, -90.0, 90.0
         self.model.mat_rgba[m] = (1.0, 1.0, 1.0, 1.0)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from ..errors import MonitorgenError
@@ -52,8 +53,6 @@ def read_mesh(path: Path, group: str | None, scale: tuple[float, float, float], 
 
 
 def _read_with_mujoco(path: Path, scale: tuple[float, float, float], where: str) -> MeshShape:
-    import mujoco
-
     spec = mujoco.MjSpec()
     spec.add_mesh(name="mesh", file=str(path.resolve()), scale=list(scale))
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mesh", contype=0, conaffinity=0)

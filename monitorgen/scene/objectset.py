@@ -30,11 +30,14 @@ import numpy as np
 
 from ..errors import MonitorgenError
 from ..taxonomy import NAME, NO_PART, Taxonomy, parse_taxonomy
+from .builder import compile_asset
 from .checks import SIZE_LENGTHS, is_number as _is_number, name as _name, no_unknown as _no_unknown, \
     unit as _unit, vector as _vector
 from .description import IDENTITY, SCENES_DIR, GeomPart, Look, MeshShape, ObjectAsset, RestPose, \
     default_refractive_index
+from .drop import settle
 from .families import Design, Family, parse_family
+from .meshes import mujoco_reason, read_mesh
 
 FORMAT = "monitorgen-objects"
 VERSION = 1
@@ -459,17 +462,12 @@ def _mesh(g: Any, j: int, cls: str, taxonomy: Taxonomy, materials: dict[str, Loo
     group = g.get("group")
     if group is not None and not isinstance(group, str):
         raise MonitorgenError(f"{w}: group must be a group name of the OBJ file, got {group!r}")
-    from .meshes import read_mesh
-
     shape = read_mesh(base / g["file"], group, scale, w)
     return _geom_part(g, name, "mesh", (), cls, taxonomy, materials, w, mesh=shape)
 
 
 def _compile(asset: ObjectAsset, where: str) -> None:
     """Compile the model alone as the scene will (one line with MuJoCo's reason when it refuses)."""
-    from .builder import compile_asset
-    from .meshes import mujoco_reason
-
     try:
         compile_asset(asset)
     except ValueError as e:
@@ -509,8 +507,6 @@ def _rest(value: Any, asset: ObjectAsset | None, where: str) -> tuple[str, tuple
             raise MonitorgenError(f"{where}: rest tries must be an integer in 1..64, got {tries!r}")
         if not _is_number(seconds) or not 0.1 <= seconds <= 30:
             raise MonitorgenError(f"{where}: rest seconds must lie in 0.1..30, got {seconds!r}")
-        from .drop import settle
-
         assert asset is not None  # a family's rest is checked for drops before
         return "drop", settle(asset, tries, float(seconds), where)
     raise MonitorgenError(f"{where}: {hint}, got {dict(value)!r}")

@@ -33,12 +33,15 @@ a flat colour with orange-peel relief (shaded fine noise). Cloth: two perpendicu
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .. import textures as T
+from ..io import write_image
+from ..sheet import contact_sheet
 from .builder import BuiltScene, build_scene
 from .description import SCENES_DIR, ObjectAsset, SceneDescription
 
@@ -187,11 +190,6 @@ def surface_texture(kind: str, size: int, rng: np.random.Generator) -> np.ndarra
 
 def _main(argv: list[str] | None = None) -> int:
     """``python -m monitorgen.scene.surfaces --out sheet.jpg``: a contact sheet of every surface kind."""
-    import argparse
-
-    from ..io import write_image
-    from ..sheet import contact_sheet
-
     parser = argparse.ArgumentParser(description=_main.__doc__)
     parser.add_argument("--out", type=Path, default=Path("surfaces_sheet.jpg"))
     parser.add_argument("--size", type=int, default=512)
