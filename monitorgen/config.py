@@ -105,6 +105,8 @@ class SceneConfig:
 
     def object_set(self):
         """The parsed set (:class:`monitorgen.scene.objectset.ObjectSet`; cached; one line per mistake)."""
+        # Here, not at the top: the object set compiles its models with MuJoCo, and jobs that never render
+        # (merge) import these configs.
         from .scene.objectset import load_object_set
 
         return load_object_set(self.objects_set)
@@ -112,7 +114,7 @@ class SceneConfig:
     @property
     def objects_name(self) -> str:
         """``objects_set`` as the arguments record it (:func:`monitorgen.scene.objectset.short_name`)."""
-        from .scene.objectset import short_name
+        from .scene.objectset import short_name  # MuJoCo's side, as in object_set()
 
         return short_name(self.objects_set)
 

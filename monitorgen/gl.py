@@ -3,12 +3,16 @@
 MuJoCo picks its backend (``MUJOCO_GL``: egl, osmesa, glfw; :mod:`monitorgen` defaults it to egl) when it is
 first imported, and a missing library can fail there already (PyOpenGL raises while mujoco imports its
 renderer) or only when a context is created. Both surface as :class:`MonitorgenError` naming the Debian
-packages to install. This module must not import mujoco at import time.
+packages to install: the modules that render import mujoco at their top, and an entry point that renders (the
+CLI's capture, testsets, grasp and objects) calls :func:`require_mujoco` before it imports its job. This
+module must not import mujoco at import time.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 
 from .errors import MonitorgenError
 
@@ -45,13 +49,10 @@ def load_llvm_users_first() -> None:
     so any process that renders first and runs the network second (the benchmarks, a grasp loop) would die.
     Loaded in the other order, both work. Costs about 0.1 s where Triton is installed, nothing elsewhere.
     """
-    import importlib.util
-    import sys
-
     if "triton" in sys.modules or importlib.util.find_spec("triton") is None:
         return
     try:
-        import triton  # noqa: F401
+        import triton  # noqa: F401  (optional, where torch brought it; loaded for the order above)
     except Exception:  # a broken Triton is torch's business, not the renderer's
         pass
 
