@@ -41,12 +41,14 @@ from . import labels as L
 from .errors import MonitorgenError
 from .formats import dataset as D
 from .formats.dataset import FORMAT, VERSION, PoseSkipped, read_dataset, split_poses  # noqa: F401  (re-exported)
+from .geometry import Camera
 from .formats.dataset import read_frame, read_frames, write_pose_images
 from .formats.manifest import pose_index as capture_index, pose_problem, read_manifest  # noqa: F401
 from .formats.manifest import manifest_taxonomy, objects_problem, pose_free_classes, run_classes, too_many_instances
 from .io import atomic_write_bytes, encode_image, read_json, write_json
 from .mask.config import MaskConfig
-from .mask.pipeline import Camera, PlacedObject, PoseMasks, mask_pose
+from .mask.pipeline import PoseMasks, mask_pose
+from .mask.placed import PlacedObject
 from .mask.poseless import label_without_poses
 from .mask.spec import check_spec
 from .taxonomy import Taxonomy

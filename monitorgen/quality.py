@@ -314,7 +314,7 @@ def evaluate_without_poses(capture: Path, seed: int = 0, config=None, poses: set
     from .formats.manifest import manifest_taxonomy
     from .io import read_image
     from .mask.config import MaskConfig
-    from .mask.pipeline import Camera
+    from .geometry import Camera
     from .mask.poseless import label_without_poses
 
     capture = Path(capture)

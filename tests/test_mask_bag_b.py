@@ -11,9 +11,11 @@ from conftest import make_tiny_capture
 
 from monitorgen import labels as L
 from monitorgen.config import SceneConfig
+from monitorgen.geometry import Camera
 from monitorgen.io import read_image, read_json
 from monitorgen.mask.config import MaskConfig
-from monitorgen.mask.pipeline import Camera, PlacedObject, mask_pose
+from monitorgen.mask.pipeline import mask_pose
+from monitorgen.mask.placed import PlacedObject
 from monitorgen.mask.spec import default_spec, packaged_spec
 
 SIDE = 256

@@ -84,7 +84,7 @@ def mask_pose(
     if blue.shape != black.shape or blue.ndim != 3:
         raise ValueError(f"blue {blue.shape} and black {black.shape} frames must be equal RGB images")
     h, w = blue.shape[:2]
-    cfg = _scaled(config, h, w)
+    cfg = scaled_config(config, h, w)
     retain_freed_memory()
     # Where the robot placed each object (its projected box) and the film objects' footprints.
     feet, films = placed_footprints(placed, camera, cfg, (h, w), tax.semantic_classes)
@@ -153,7 +153,7 @@ _SCALED: dict = {}
 _HEAP_RETAINED: list[bool] = []
 
 
-def _scaled(config: MaskConfig, h: int, w: int) -> MaskConfig:
+def scaled_config(config: MaskConfig, h: int, w: int) -> MaskConfig:
     """``config.scaled(h, w)``, remembered for the last few configs (it is pure, and rebuilding the
     nested dataclasses costs a few tenths of a millisecond per pose)."""
     key = (id(config), h, w)

@@ -1,6 +1,6 @@
 """Labels without measured object poses: the objects' boxes from their own outlines.
 
-Owns :func:`outline_objects` (a pose's objects as :class:`~monitorgen.mask.pipeline.PlacedObject`
+Owns :func:`outline_objects` (a pose's objects as :class:`~monitorgen.mask.placed.PlacedObject`
 boxes found from the blue/black pair alone, and which cue decided each box's end: :class:`EndCue`) and
 :func:`label_without_poses` (the pipeline run on them; :func:`mask_pose_without_poses` its masks alone).
 Must not read files or ground truth: its inputs are the two frames, the camera (a real rig knows its camera
@@ -42,10 +42,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..geometry import Camera
 from ..taxonomy import Taxonomy, default_taxonomy
 from . import pipeline as P
 from . import steps
+from .candidates import confirm_by_own_light, opacity_candidates, opacity_field
 from .config import ClassCue, MaskConfig
+from .opacity import own_colour
+from .placed import PlacedObject
 from .spec import PartSpec
 
 
@@ -65,9 +69,9 @@ def _regions(blue, black, camera, cfg: MaskConfig, rng) -> tuple[np.ndarray, np.
     else:
         feet[:] = 1
     blue_c, black_c, screen, alpha, background, film = P.screen_and_opacity(blue, black, cfg, rng, None)
-    op = P.opacity_field(alpha, background, feet, cfg)
-    candidate = P.opacity_candidates(op)
-    candidate, light_level = P.confirm_by_own_light(candidate, black_c, screen, background, op, film, cfg)
+    op = opacity_field(alpha, background, feet, cfg)
+    candidate = opacity_candidates(op)
+    candidate, light_level = confirm_by_own_light(candidate, black_c, screen, background, op, film, cfg)
     return P.outline_objects(candidate, op, film, cfg), op.smooth, alpha, light_level
 
 
@@ -134,7 +138,7 @@ def classify(cues: dict[str, float], candidates: tuple[ClassCue, ...]) -> str:
     return best
 
 
-def _on_plane(camera: P.Camera, uv: np.ndarray, z: float) -> np.ndarray:
+def _on_plane(camera: Camera, uv: np.ndarray, z: float) -> np.ndarray:
     """World points (N x 3) where the camera's rays through pixels ``uv`` (N x 2) meet the plane at height z."""
     rays = np.linalg.solve(camera.K, np.c_[uv, np.ones(len(uv))].T).T  # camera frame, z = 1
     rot, origin = camera.world_T_camera[:3, :3], camera.world_T_camera[:3, 3]
@@ -143,8 +147,8 @@ def _on_plane(camera: P.Camera, uv: np.ndarray, z: float) -> np.ndarray:
     return origin + s[:, None] * d
 
 
-def box_from_outline(mask: np.ndarray, camera: P.Camera, class_id: int, instance: int,
-                     plane_z: float, height: float) -> P.PlacedObject | None:
+def box_from_outline(mask: np.ndarray, camera: Camera, class_id: int, instance: int,
+                     plane_z: float, height: float) -> PlacedObject | None:
     """A placed-object box from a region's outline: its minimum-area rectangle cast onto the screen plane,
     x along the long side, ``height`` metres high from the plane."""
     pts = cv2.findNonZero(mask.astype(np.uint8))
@@ -160,7 +164,7 @@ def box_from_outline(mask: np.ndarray, camera: P.Camera, class_id: int, instance
         return None
     yaw = float(np.arctan2(long_[1], long_[0]))
     quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-    return P.PlacedObject(class_id, instance, np.array([centre[0], centre[1], plane_z]), quat,
+    return PlacedObject(class_id, instance, np.array([centre[0], centre[1], plane_z]), quat,
                           np.array([hx, hy, height / 2]))
 
 
@@ -268,7 +272,7 @@ def _frame_cut_ends(xs: np.ndarray, ys: np.ndarray, t: np.ndarray, half: float, 
     return at_plus, at_minus
 
 
-def face_part(box: P.PlacedObject, camera: P.Camera, toward_uv: np.ndarray, end: float) -> P.PlacedObject:
+def face_part(box: PlacedObject, camera: Camera, toward_uv: np.ndarray, end: float) -> PlacedObject:
     """``box`` turned half a turn about its vertical axis when its ``end`` (+1: +x, -1: -x) points away,
     in the image, from ``toward_uv``; else ``box``."""
     tip = box.position + box.rotation @ np.array([end * box.half_extent[0], 0.0, 0.0])
@@ -276,10 +280,10 @@ def face_part(box: P.PlacedObject, camera: P.Camera, toward_uv: np.ndarray, end:
     if not front.all() or float(np.dot(uv[1] - uv[0], np.asarray(toward_uv) - uv[0])) >= 0:
         return box
     w, _, _, z = box.quat_wxyz  # the quaternion times a half turn about z
-    return P.PlacedObject(box.class_id, box.instance, box.position, np.array([-z, 0.0, 0.0, w]), box.half_extent)
+    return PlacedObject(box.class_id, box.instance, box.position, np.array([-z, 0.0, 0.0, w]), box.half_extent)
 
 
-def reach_beyond_frame(box: P.PlacedObject, end: float, half_length: float) -> P.PlacedObject:
+def reach_beyond_frame(box: PlacedObject, end: float, half_length: float) -> PlacedObject:
     """``box`` grown along its x axis toward its ``end`` (+1: +x, -1: -x) to at least ``half_length``, its
     other end kept: an outline the frame cuts at the part's end is shorter than its object, and a ``near``
     point placed from the piece's centre would land inside the piece (on a chamber the frame cut) instead
@@ -290,7 +294,7 @@ def reach_beyond_frame(box: P.PlacedObject, end: float, half_length: float) -> P
         return box
     shift = end * (half_length - hx) * box.rotation[:, 0]
     shift[2] = 0.0  # along the screen plane
-    return P.PlacedObject(box.class_id, box.instance, box.position + shift, box.quat_wxyz,
+    return PlacedObject(box.class_id, box.instance, box.position + shift, box.quat_wxyz,
                           np.array([half_length, box.half_extent[1], box.half_extent[2]]))
 
 
@@ -300,15 +304,15 @@ def _key_mask(part: PartSpec, blue, black, alpha, light_level) -> np.ndarray | N
         return None
     c = part.key.colour
     if c.space == "own":
-        rgb = steps.own_colour(black, alpha, light_level)
+        rgb = own_colour(black, alpha, light_level)
     else:
         rgb = np.ascontiguousarray(black if c.space == "black" else blue)
     return steps.in_hsv_range(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV), c.hue, c.saturation, c.value)
 
 
-def outline_objects(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+def outline_objects(blue: np.ndarray, black: np.ndarray, camera: Camera, classes: list[str],
                     config: MaskConfig, rng: np.random.Generator,
-                    taxonomy: Taxonomy | None = None) -> tuple[list[P.PlacedObject], list[EndCue]]:
+                    taxonomy: Taxonomy | None = None) -> tuple[list[PlacedObject], list[EndCue]]:
     """The pose's objects as boxes found from the pair alone (passes 1-5 of the module doc), and, for each
     box of a class with a part at one end, which cue decided that end; ``classes``: the class names present
     (one: every object is of it)."""
@@ -320,7 +324,7 @@ def outline_objects(blue: np.ndarray, black: np.ndarray, camera: P.Camera, class
         raise ValueError(f"unknown object classes {unknown}; the taxonomy's things are "
                          f"{[tax.semantic_classes[i] for i in tax.thing_ids]}")
     h, w = blue.shape[:2]
-    cfg = P._scaled(config, h, w)
+    cfg = P.scaled_config(config, h, w)
     objects, alpha_s, alpha, light = _regions(blue, black, camera, cfg, rng)
     neck = max(1, int(round(config.neck_px * (h * w) ** 0.5 / 480.0)))
     comp, n = split_by_shape(objects, neck, cfg.min_object_area)
@@ -349,14 +353,14 @@ def outline_objects(blue: np.ndarray, black: np.ndarray, camera: P.Camera, class
     return placed, told
 
 
-def outline_objects_as_placed(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+def outline_objects_as_placed(blue: np.ndarray, black: np.ndarray, camera: Camera, classes: list[str],
                               config: MaskConfig, rng: np.random.Generator,
-                              taxonomy: Taxonomy | None = None) -> list[P.PlacedObject]:
+                              taxonomy: Taxonomy | None = None) -> list[PlacedObject]:
     """The boxes of :func:`outline_objects` alone."""
     return outline_objects(blue, black, camera, classes, config, rng, taxonomy)[0]
 
 
-def label_without_poses(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+def label_without_poses(blue: np.ndarray, black: np.ndarray, camera: Camera, classes: list[str],
                         config: MaskConfig, rng: np.random.Generator,
                         taxonomy: Taxonomy | None = None) -> tuple[P.PoseMasks, list[EndCue]]:
     """:func:`pipeline.mask_pose` on the boxes :func:`outline_objects` finds (the same ``rng`` state for
@@ -367,7 +371,7 @@ def label_without_poses(blue: np.ndarray, black: np.ndarray, camera: P.Camera, c
     return P.mask_pose(blue, black, placed, camera, config, rng, taxonomy=taxonomy), told
 
 
-def mask_pose_without_poses(blue: np.ndarray, black: np.ndarray, camera: P.Camera, classes: list[str],
+def mask_pose_without_poses(blue: np.ndarray, black: np.ndarray, camera: Camera, classes: list[str],
                             config: MaskConfig, rng: np.random.Generator,
                             taxonomy: Taxonomy | None = None) -> P.PoseMasks:
     """The masks of :func:`label_without_poses`."""

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .opacity import own_colour  # noqa: F401  (read as steps.own_colour by poseless.py; its home is .opacity)
 
 # --- step 1 / 6: closing --------------------------------------------------------------------------------
 
