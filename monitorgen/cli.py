@@ -349,6 +349,43 @@ def seeds(evals, testset, markdown_out):
     click.echo(table, nl=False)
 
 
+# breakdown (model.evaluation.breakdown_runs)
+@main.command()
+@click.argument("evals", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--testset", "testset", default=Path("out/testsets"), show_default=True, type=click.Path(path_type=Path),
+              help="The test-set root the predictions are of (its object records give overlap, design and frame).")
+@click.option("--sets", default=None, help="Comma-separated set names (default: all), e.g. D2,D4.")
+@click.option("--fusion", default="M_P", show_default=True, help="The fusion variant whose stored predictions to read.")
+@click.option("--part-iou", "part_iou", type=float, default=0.5, show_default=True,
+              help="A matched instance's part mean IoU below this is 'wrong parts'.")
+@click.option("--out", "out", default=None, type=click.Path(path_type=Path),
+              help="Also write breakdown.json and breakdown.md into this folder.")
+def breakdown(evals, testset, sets, fusion, part_iou, out):
+    """The fate of every ground-truth instance (matched, wrong parts, missed, wrong class, merged, split, poor
+    mask) and of every false positive, per class, overlap share, design and frame, and the PartPQ points each
+    costs; mean and range per config. EVALS are `monitorgen evaluate` folders (RUN_sN/eval group as RUN) or
+    prediction roots (DIR/<set>/X.png)."""
+    from model.evaluation.breakdown import BreakdownConfig
+    from model.evaluation.breakdown_runs import breakdown_groups, markdown
+
+    from .evaluate import paper_columns
+    from .io import atomic_write_bytes, write_json
+
+    if out is not None and out.exists() and not out.is_dir():
+        raise MonitorgenError(f"{out}: exists and is not a folder")
+    try:
+        config = BreakdownConfig(part_iou=part_iou)
+    except ValueError as e:
+        raise MonitorgenError(f"--part-iou: {e}") from None
+    names = tuple(n.strip() for n in sets.split(",") if n.strip()) if sets else None
+    result = breakdown_groups(list(evals), testset, names, fusion, config, paper_columns)
+    text = markdown(result)
+    if out is not None:
+        write_json(out / "breakdown.json", result)
+        atomic_write_bytes(out / "breakdown.md", text.encode())
+    click.echo(text, nl=False)
+
+
 # testsets (monitorgen.testsets)
 @main.command()
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path),
