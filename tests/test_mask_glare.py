@@ -52,8 +52,10 @@ def glare_pose(tmp_path_factory):
 
 def _medical_bag(glare_pose, clip_glare: bool):
     blue, black, gt, placed, camera = glare_pose
-    res = mask_pose(blue, black, placed, camera, replace(MaskConfig(), clip_glare=clip_glare),
-                    np.random.default_rng(0))
+    # without the clip test, without the shadow step as well: it crosses part of the glare's rim here
+    # (820 false pixels instead of 982), which would hide what the clip test alone does
+    cfg = MaskConfig() if clip_glare else replace(MaskConfig(), clip_glare=False, shadow_step_tolerance=0.0)
+    res = mask_pose(blue, black, placed, camera, cfg, np.random.default_rng(0))
     pred, truth = res.labels.semantic == L.MEDICAL_BAG, gt.semantic == L.MEDICAL_BAG
     on_screen = int((pred & (gt.semantic == L.TABLE)).sum())
     return float((pred & truth).sum() / (pred | truth).sum()), on_screen, int(truth.sum()), res.labels, gt

@@ -102,6 +102,14 @@ class MaskConfig:
     # light: it seeds the level fit, so the level there is the clipped pair difference and the glare reads
     # clear (screen.clipped_screen). False: the level is fitted from the HSV screen only.
     clip_glare: bool = True
+    # A shadow cast on the screen (the arm's under the key light) dims its picture and the glare on its
+    # glass by one factor: the level's growth crosses a step where the pair difference and the black frame
+    # step by the same ratio, |ln(d_c / d_n) - ln(b_c / b_n)| <= shadow_step_tolerance, a step of at least
+    # shadow_step_min_ratio, the black frame at least shadow_step_min_light x the level (glare: elsewhere
+    # a shadowed screen keeps its colour and is screen anyway; screen.shadow_step_cells). 0 turns it off.
+    shadow_step_tolerance: float = 0.04
+    shadow_step_min_ratio: float = 0.7
+    shadow_step_min_light: float = 0.25
     # Screen regions smaller than this (px at 480 x 480) do not seed the level fit.
     min_seed_area: int = 400
     # A pixel is object when its (smoothed) opacity passes max(alpha_threshold, alpha_noise_factor x the

@@ -23,7 +23,15 @@ import cv2
 import numpy as np
 
 from .opacity import opacity, pair_difference
-from .screen import screen_level
+from .screen import ShadowStep, screen_level
+
+
+def film_areas(films, shape: tuple[int, int]) -> np.ndarray:
+    """Where the film objects may lie (bool, the frame's shape): their dilated footprints."""
+    out = np.zeros(shape, bool)
+    for film in films or ():
+        out[film.ys, film.xs] |= film.near
+    return out
 
 
 def recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background, films, config, d_c=None,
@@ -82,7 +90,9 @@ def recover_films(blue, black, blue_c, black_c, seed, screen, alpha, background,
                 seed[film.ys, film.xs] &= ~film.core
     level2, background2 = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                        iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                       return_background=True, keep_out=keep_out, difference=d_c, clipped=clipped)
+                                       return_background=True, keep_out=keep_out, difference=d_c, clipped=clipped,
+                                       shadow=ShadowStep.from_config(config),
+                                       shadow_keep_out=film_areas(films, alpha.shape))
     for film in films_found:
         ys, xs, m = film.ys, film.xs, film.near
         alpha2 = opacity(blue[ys, xs], black[ys, xs], level2[ys, xs])

@@ -50,12 +50,12 @@ from . import steps
 from .candidates import OpacityField, confirm_by_own_light, opacity_candidates, opacity_field
 from .config import MaskConfig
 from .edges import refine_edges, reopen_see_through_holes
-from .films import recover_films
+from .films import film_areas, recover_films
 from .instances import Instance, assign_instances, label_maps, opacity_matte
 from .opacity import opacity
 from .parts import object_parts
 from .placed import FilmFootprint, PlacedObject, placed_footprints
-from .screen import level_seed, screen_level, screen_mask
+from .screen import ShadowStep, level_seed, screen_level, screen_mask
 
 
 @dataclass
@@ -130,7 +130,9 @@ def screen_and_opacity(blue: np.ndarray, black: np.ndarray, config: MaskConfig, 
     d_c = cv2.subtract(cv2.extractChannel(blue_c, 2), black_b, dtype=cv2.CV_32F)  # = pair_difference
     level, background = screen_level(blue_c, black_c, seed, config.opacity_screen_sigma,
                                      iterations=config.opacity_iterations, reject=config.opacity_reject,
-                                     return_background=True, difference=d_c, clipped=clipped)
+                                     return_background=True, difference=d_c, clipped=clipped,
+                                     shadow=ShadowStep.from_config(config),
+                                     shadow_keep_out=film_areas(films, d_c.shape) if films else None)
     alpha = opacity(blue, black, level)
     film = None  # the cores of the films found under glare
     if films:

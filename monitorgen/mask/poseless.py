@@ -37,7 +37,7 @@ recovery, split and part priors on them).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -68,7 +68,11 @@ def _regions(blue, black, camera, cfg: MaskConfig, rng) -> tuple[np.ndarray, np.
         cv2.fillConvexPoly(feet, np.rint(uv).astype(np.int32), 1)
     else:
         feet[:] = 1
-    blue_c, black_c, screen, alpha, background, film = P.screen_and_opacity(blue, black, cfg, rng, None)
+    # No shadow step without footprints: a clear film darker than the glare behind it dims both frames by
+    # one ratio as a shadow does (screen.shadow_step_cells), and only a film footprint keeps the growth
+    # out of it; pass 2, on the boxes, runs the step with the films' footprints kept out.
+    blue_c, black_c, screen, alpha, background, film = P.screen_and_opacity(
+        blue, black, replace(cfg, shadow_step_tolerance=0.0), rng, None)
     op = opacity_field(alpha, background, feet, cfg)
     candidate = opacity_candidates(op)
     candidate, light_level = confirm_by_own_light(candidate, black_c, screen, background, op, film, cfg)

@@ -23,6 +23,8 @@ the seed (:func:`clipped_screen` says when a pixel is clipped screen and not an 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -152,7 +154,8 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
 def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, sigma: float = 16.0,
                  downsample: int = 4, iterations: int = 0, reject: float = 0.05,
                  return_background: bool = False, keep_out: np.ndarray | None = None,
-                 difference: np.ndarray | None = None, clipped: np.ndarray | None = None):
+                 difference: np.ndarray | None = None, clipped: np.ndarray | None = None,
+                 shadow: ShadowStep | None = None, shadow_keep_out: np.ndarray | None = None):
     """The screen's own ``(S_blue - S_black)_B`` at every pixel, from the pixels marked ``background``.
 
     Normalised convolution (Knutsson and Westin 1993): ``blur(d * m) / blur(m)`` with a Gaussian of ``sigma``
@@ -173,6 +176,10 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     ``background``): background pixels whose pair difference is the blue frame's clip less the black frame,
     not the screen's level (glare past the clip, :func:`clipped_screen`): they weight the fit around them,
     but a cell with no background within reach takes the median of the other background pixels.
+    ``shadow``: the growth also crosses a shadow's edge on the screen (:func:`shadow_step_cells`), but
+    not into ``shadow_keep_out`` (full resolution: the film objects' footprints; a clear film darker than
+    the glare behind it dims both frames by one ratio as a shadow does, and its own test is
+    :func:`.films.recover_films`'s).
     """
     d = pair_difference(blue, black) if difference is None else difference
     h, w = d.shape
@@ -214,8 +221,17 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
     open_cells = m_s < 0.999
     if keep_out is not None and iterations > 0:
         open_cells &= area_mean(keep_out.view(np.uint8).astype(np.float32), downsample) <= 0.0
+    k_s = None  # the black frame's blue channel on the cells' grid, for the shadow's edge
+    if shadow is not None and shadow.tolerance > 0 and iterations > 0:
+        k_s = area_mean(area_mean(cv2.extractChannel(black, 2).astype(np.float32), k), downsample // k)
+        shadow_open = open_cells
+        if shadow_keep_out is not None:
+            shadow_open = open_cells & (area_mean(shadow_keep_out.view(np.uint8).astype(np.float32),
+                                                  downsample) <= 0.0)
     for _ in range(iterations):
         new = (1.0 - d_s / level_s < reject) & open_cells
+        if k_s is not None:
+            new |= shadow_step_cells(d_s, k_s, m_s >= 0.999, open_cells & shadow_open, level_s, shadow, reject)
         if not new.any():
             break
         grown |= new
@@ -228,6 +244,59 @@ def screen_level(blue: np.ndarray, black: np.ndarray, background: np.ndarray, si
         return level
     up = cv2.resize(grown.view(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).view(bool)
     return level, full(background) | up
+
+
+@dataclass(frozen=True)
+class ShadowStep:
+    """When the level's growth crosses a shadow's edge (:func:`shadow_step_cells`): ``tolerance`` on
+    ``|ln(d_c / d_n) - ln(b_c / b_n)|`` (0: never), the step ``d_c / d_n`` at least ``min_ratio`` (a shadow
+    on an emitting screen is shallow), the neighbour's black frame at least ``min_light`` x the level
+    (glare: a dark black frame's ratio is noise)."""
+
+    tolerance: float = 0.0
+    min_ratio: float = 0.7
+    min_light: float = 0.25
+
+    @classmethod
+    def from_config(cls, config: MaskConfig) -> "ShadowStep":
+        return cls(config.shadow_step_tolerance, config.shadow_step_min_ratio, config.shadow_step_min_light)
+
+
+def shadow_step_cells(d_s: np.ndarray, k_s: np.ndarray, settled: np.ndarray, open_cells: np.ndarray,
+                      level_s: np.ndarray, shadow: ShadowStep, reject: float) -> np.ndarray:
+    """Open cells across a shadow's edge from a settled background cell (bool, on the cells' grid).
+
+    A shadow cast on the screen (the arm's, under the key light) dims all of the screen's light by one
+    factor ``f``, its picture and the glare on its glass alike (``monitorgen.render``: the screen's
+    brightness is ``e + (1 - e) L(x)``), so from a background cell ``n`` to its neighbour ``c`` across the
+    edge the pair difference and the black frame step by the same ratio, ``d_c / d_n = b_c / b_n = f``.
+    An object's edge does not: ``d`` steps by ``1 - a``, ``b`` by ``1 - a + a F / b_n`` (its own light
+    ``F`` on top; a clear film under glare, ``F`` about ``b_n``, barely steps ``b``). Where glare
+    desaturates the blue frame out of step 3's screen, a shadowed patch of it is walled off by that step
+    (the growth takes it for an object's edge, and no screen pixel inside seeds the fit): it reads as an
+    opacity of 0.3-0.45 and joins the object beside it. Tested only where the black frame is bright
+    enough for its ratio to tell (``b_n >= min_light L``: glare; elsewhere a shadowed screen keeps its
+    colour and is step 3's screen anyway) and the step is shallow but a step (``min_ratio <= d_c / d_n <= 1 - reject``: a smaller one is the plain
+    growth's, against the level fitted around; taken cell by cell, small steps would follow a film's
+    faint rim inward)."""
+    h, w = d_s.shape
+    out = np.zeros((h, w), bool)
+    dp = cv2.copyMakeBorder(np.maximum(d_s, np.float32(1.0)), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    kp = cv2.copyMakeBorder(np.maximum(k_s, np.float32(1.0)), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    lp = cv2.copyMakeBorder(level_s, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    sp = cv2.copyMakeBorder(settled.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0).view(bool)
+    d_c, k_c = dp[1:-1, 1:-1], kp[1:-1, 1:-1]
+    max_ratio = 1.0 - reject  # a smaller step is the plain growth's (against the level fitted around)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == 0 and dx == 0:
+                continue
+            win = (slice(1 + dy, 1 + dy + h), slice(1 + dx, 1 + dx + w))
+            ratio = d_c / dp[win]
+            ok = sp[win] & (kp[win] >= shadow.min_light * lp[win]) & (ratio >= shadow.min_ratio) & (ratio <= max_ratio)
+            ok &= np.abs(np.log(ratio) - np.log(k_c / kp[win])) <= shadow.tolerance
+            out |= ok
+    return out & open_cells
 
 
 def _fallback_level(d: np.ndarray, background: np.ndarray, clipped: np.ndarray | None, k: int, full) -> float:
