@@ -8,6 +8,8 @@ parts on their own.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -102,6 +104,46 @@ def test_outline_objects_as_placed_refuses_an_unknown_class_and_several_without_
         except ValueError:
             continue
         raise AssertionError(f"{classes} accepted")
+
+
+@pytest.fixture(scope="module")
+def port_pose(tmp_path_factory):
+    """bag_b's seed 113, pose 2 at 320 px: a bag whose port (nozzle and white cap) leaves a core of its own
+    when the region is eroded by the neck disc."""
+    out = make_tiny_capture(tmp_path_factory.mktemp("port") / "capture", clean=False, size=320, poses=6,
+                            textures=1, seed=113, shard=(2, 6), scene=SceneConfig(objects_set="bag_b"))
+    p = read_json(out / "manifest.json")["poses"][0]
+    return (read_image(out / p["blue"]), read_image(out / p["black"]), L.LabelMap.read(out / p["ground_truth"]),
+            Camera.from_manifest(p["camera"]), sorted({L.SEMANTIC_CLASSES[o["class_id"]] for o in p["objects"]}),
+            len(p["objects"]))
+
+
+def test_a_bags_own_port_is_no_second_object(port_pose):
+    """The neck split cut the port off its bag (a core 7 px half-wide, the bag's 45): a spurious bag piece,
+    and the bag's box, short of its port, put the seal's -x quarter on the chamber above it (seal 0.38).
+    A core must be an object's body (``neck_min_body_mm``)."""
+    blue, black, gt, camera, classes, n_objects = port_pose
+    config = MaskConfig(parts=packaged_spec("bag_b"))
+    seals = {}
+    for body in (0.0, config.neck_min_body_mm):
+        res = label_without_poses(blue, black, camera, classes, replace(config, neck_min_body_mm=body),
+                                  label_rng(0, 2))[0]
+        pm, gm = res.labels.part == L.SEAL, gt.part == L.SEAL
+        seals[body] = float((pm & gm).sum() / (pm | gm).sum())
+        pieces = len(np.unique(res.labels.instance[res.labels.instance > 0]))
+        assert pieces == (n_objects + 1 if body == 0.0 else n_objects)
+    # measured: 0.378 with the port cut off, 0.977 with it kept
+    assert seals[0.0] < 0.6 and seals[config.neck_min_body_mm] >= 0.93
+
+
+def test_split_by_shape_keeps_a_thin_part_beyond_a_neck():
+    m = np.zeros((80, 160), np.uint8)
+    cv2.circle(m, (50, 40), 30, 1, -1)  # a body 30 px half-wide
+    cv2.rectangle(m, (78, 38), (110, 42), 1, -1)  # a tube 5 px wide
+    cv2.circle(m, (118, 40), 9, 1, -1)  # its connector, a core of its own under the neck disc
+    _, n_any = split_by_shape(m.astype(bool), neck_px=6, min_area=20)
+    _, n_body = split_by_shape(m.astype(bool), neck_px=6, min_area=20, min_body_px=15)
+    assert n_any == 2 and n_body == 1
 
 
 # --- the end of a box from the outline's own cues -------------------------------------------------------------

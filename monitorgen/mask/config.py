@@ -157,6 +157,10 @@ class MaskConfig:
     # object's box cast onto the monitor's surface at screen_plane_z_m in the rig's world frame (the
     # rig's calibration; monitorgen's own cell: 0.0405 m, the objects' base in its manifests), box_height_m high.
     neck_px: int = 6
+    # ... into cores that are each an object's body: half as wide (the largest disc inside the region there)
+    # as at least this many mm (every object of the set is wider: the bottle 24.6 mm; a pouch's tube and
+    # connector, a syringe's barrel and a bag's port cap are narrower: 5-13 mm); 0 splits at any core.
+    neck_min_body_mm: float = 18.0
     class_cues: tuple[ClassCue, ...] = DEFAULT_CUES
     screen_plane_z_m: float = 0.0405
     # ... and the screen's emitting area there (centre x, y and half sizes, m; monitorgen's cell: 0.708 x

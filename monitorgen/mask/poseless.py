@@ -49,7 +49,7 @@ from . import steps
 from .candidates import confirm_by_own_light, opacity_candidates, opacity_field
 from .config import ClassCue, MaskConfig
 from .opacity import own_colour
-from .placed import PlacedObject
+from .placed import PlacedObject, pixels_per_mm
 from .spec import PartSpec
 
 
@@ -79,10 +79,18 @@ def _regions(blue, black, camera, cfg: MaskConfig, rng) -> tuple[np.ndarray, np.
     return P.outline_objects(candidate, op, film, cfg), op.smooth, alpha, light_level
 
 
-def split_by_shape(objects: np.ndarray, neck_px: int, min_area: int) -> tuple[np.ndarray, int]:
+def split_by_shape(objects: np.ndarray, neck_px: int, min_area: int,
+                   min_body_px: float = 0.0) -> tuple[np.ndarray, int]:
     """Regions of ``objects`` (int32 labels 1..n, n): each separate region, and a region whose erosion by a
-    disc of ``neck_px`` falls apart into two or more cores of at least ``min_area`` pixels split between
-    them (every pixel to its nearest core)."""
+    disc of ``neck_px`` falls apart into two or more cores of at least ``min_area`` pixels, each an object's
+    body, split between them (every pixel to its nearest core).
+
+    A core is a body when the region is at least ``min_body_px`` half-wide there (the largest distance to
+    the region's outline over the core's pixels): an object's own narrow part beyond a neck (a pouch's
+    tube and connector, a bag's port cap, a syringe's end) leaves a core too, but a thin one, and stays
+    with the object (without this test, every one of the 20 splits on make train's 480 px capture and
+    on seeds 102, 112-117 cut such a part off its own object: the parts 5-15 px half-wide, the objects
+    44-95 px; no region there held two touching objects)."""
     comp, n = steps.object_masks(objects, min_area)
     comp = comp.astype(np.int32)
     if n == 0 or neck_px < 1:
@@ -94,6 +102,9 @@ def split_by_shape(objects: np.ndarray, neck_px: int, min_area: int) -> tuple[np
         m = (comp == r).astype(np.uint8)
         cores_n, cores, stats, _ = cv2.connectedComponentsWithStats(cv2.erode(m, disc), connectivity=8)
         big = [i for i in range(1, cores_n) if stats[i, cv2.CC_STAT_AREA] >= min_area]
+        if len(big) >= 2 and min_body_px > 0:
+            width = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+            big = [i for i in big if float(width[cores == i].max()) >= min_body_px]
         if len(big) < 2:
             nxt += 1
             out[m.view(bool)] = nxt
@@ -149,6 +160,14 @@ def _on_plane(camera: Camera, uv: np.ndarray, z: float) -> np.ndarray:
     d = rays @ rot.T
     s = (z - origin[2]) / np.where(np.abs(d[:, 2]) > 1e-9, d[:, 2], 1e-9)
     return origin + s[:, None] * d
+
+
+def _pixels_per_mm_at_centre(camera: Camera, plane_z: float) -> float:
+    """The image scale on the screen plane where the camera's optical axis meets it (0 when it does not)."""
+    centre = _on_plane(camera, camera.K[:2, 2][None], plane_z)[0]
+    if not np.isfinite(centre).all():
+        return 0.0
+    return pixels_per_mm(PlacedObject(0, 0, centre, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)), camera)
 
 
 def box_from_outline(mask: np.ndarray, camera: Camera, class_id: int, instance: int,
@@ -331,7 +350,8 @@ def outline_objects(blue: np.ndarray, black: np.ndarray, camera: Camera, classes
     cfg = P.scaled_config(config, h, w)
     objects, alpha_s, alpha, light = _regions(blue, black, camera, cfg, rng)
     neck = max(1, int(round(config.neck_px * (h * w) ** 0.5 / 480.0)))
-    comp, n = split_by_shape(objects, neck, cfg.min_object_area)
+    comp, n = split_by_shape(objects, neck, cfg.min_object_area,
+                             config.neck_min_body_mm * _pixels_per_mm_at_centre(camera, config.screen_plane_z_m))
     cues = tuple(c for c in config.class_cues if c.name in classes)
     missing = [c for c in classes if c not in {q.name for q in cues}]
     if len(classes) > 1 and missing:
