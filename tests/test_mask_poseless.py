@@ -146,6 +146,35 @@ def test_split_by_shape_keeps_a_thin_part_beyond_a_neck():
     assert n_any == 2 and n_body == 1
 
 
+@pytest.fixture(scope="module")
+def cut_bag_pose(tmp_path_factory):
+    """make train's pose 14 (seed 0 of 40 poses) at 240 px: a bag cut along its side by the frame, its cap
+    in view, beside a bottle and a second bag."""
+    out = make_tiny_capture(tmp_path_factory.mktemp("cut_bag") / "capture", clean=False, size=240, poses=40,
+                            textures=1, seed=0, shard=(14, 40))
+    p = read_json(out / "manifest.json")["poses"][0]
+    return (read_image(out / p["blue"]), read_image(out / p["black"]), L.LabelMap.read(out / p["ground_truth"]),
+            Camera.from_manifest(p["camera"]), p["objects"])
+
+
+def test_a_bag_cut_by_the_frame_keeps_its_class(cut_bag_pose):
+    """The piece in view holds the bag's opaque chambers and cap, not its film margin on the cut side:
+    median 0.86, 90th percentile 0.98, aspect 2.5, a bottle's by those cues; its 10th percentile (the
+    film margin left, 0.38; bottles 0.72-0.88) is a bag's."""
+    blue, black, gt, camera, objects = cut_bag_pose
+    classes = sorted({o["class"] for o in objects})
+    no_p10 = tuple(replace(c, p10_alpha=(0.0, 1.0)) for c in MaskConfig().class_cues)
+    for cues, cut_bag_as in ((no_p10, L.BOTTLE), (MaskConfig().class_cues, L.TRANSFUSION_BAG)):
+        res = label_without_poses(blue, black, camera, classes, replace(MaskConfig(), class_cues=cues),
+                                  label_rng(0, 0))[0]
+        for o in objects:
+            truth = (gt.semantic == o["class_id"]) & (gt.instance == o["instance"])
+            labelled = np.bincount(res.labels.semantic[truth], minlength=5)
+            cut = truth[:, -1].any() and o["class_id"] == L.TRANSFUSION_BAG
+            assert labelled.argmax() == (cut_bag_as if cut else o["class_id"]), (o["class"], labelled.tolist())
+            assert labelled.max() >= 0.95 * truth.sum()
+
+
 # --- the end of a box from the outline's own cues -------------------------------------------------------------
 
 

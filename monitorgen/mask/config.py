@@ -21,25 +21,34 @@ QUANTISERS = ("histogram", "kmeans")
 @dataclass(frozen=True)
 class ClassCue:
     """What tells an object class apart without a placed pose (``monitorgen.mask.poseless``): ranges of the
-    region's opacity median and 90th percentile (from the blue/black pair) and of the aspect of its
+    region's opacity median, 10th and 90th percentile (from the blue/black pair) and of the aspect of its
     minimum-area rectangle. A region takes the class whose ranges it misses by least."""
 
     name: str
     median_alpha: tuple[float, float] = (0.0, 1.0)
     p90_alpha: tuple[float, float] = (0.0, 1.0)
     aspect: tuple[float, float] = (1.0, 100.0)
+    p10_alpha: tuple[float, float] = (0.0, 1.0)
 
     def ranges(self):
-        return (("median_alpha", self.median_alpha), ("p90_alpha", self.p90_alpha), ("aspect", self.aspect))
+        return (("median_alpha", self.median_alpha), ("p90_alpha", self.p90_alpha), ("aspect", self.aspect),
+                ("p10_alpha", self.p10_alpha))
 
 
 # The default object set's cues, measured on the auto-labels' opacity of 127 ground-truth objects (seeds
 # 42-49 at 640 px, 6 poses each; 5th-95th percentiles: transfusion_bag median 0.61-0.87, p90 0.90-1.00,
 # aspect 1.13-2.20; medical_bag 0.23-0.64, 0.64-0.76, 1.17-2.48; bottle 0.91-0.98, 1.00, 1.67-3.25).
+# The 10th percentile tells a bottle (opaque up to its blurred outline) from a bag (its film margin around
+# the chambers), where a bag cut by the frame keeps only its opaque chambers in view and reads as opaque
+# as a bottle by median and 90th percentile: over 206 objects of make train's capture and seeds 102 and
+# 113-117 (320 and 480 px), bottles 0.72-0.88, transfusion bags 0.15-0.44, pouches 0.07-0.52.
 DEFAULT_CUES = (
-    ClassCue("transfusion_bag", median_alpha=(0.55, 0.9), p90_alpha=(0.85, 1.0), aspect=(1.0, 2.3)),
-    ClassCue("medical_bag", median_alpha=(0.1, 0.7), p90_alpha=(0.4, 0.82), aspect=(1.0, 2.8)),
-    ClassCue("bottle", median_alpha=(0.88, 1.0), p90_alpha=(0.97, 1.0), aspect=(1.5, 4.0)),
+    ClassCue("transfusion_bag", median_alpha=(0.55, 0.9), p90_alpha=(0.85, 1.0), aspect=(1.0, 2.3),
+             p10_alpha=(0.0, 0.6)),
+    ClassCue("medical_bag", median_alpha=(0.1, 0.7), p90_alpha=(0.4, 0.82), aspect=(1.0, 2.8),
+             p10_alpha=(0.0, 0.6)),
+    ClassCue("bottle", median_alpha=(0.88, 1.0), p90_alpha=(0.97, 1.0), aspect=(1.5, 4.0),
+             p10_alpha=(0.65, 1.0)),
 )
 
 

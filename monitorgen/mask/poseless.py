@@ -126,26 +126,30 @@ def split_by_shape(objects: np.ndarray, neck_px: int, min_area: int,
 
 
 def region_cues(mask: np.ndarray, alpha: np.ndarray) -> dict[str, float]:
-    """The measured cues of one region: opacity median and 90th percentile, aspect of its minimum-area
-    rectangle (long side over short side), and its area as a share of the frame."""
+    """The measured cues of one region: opacity median, 10th and 90th percentile, aspect of its
+    minimum-area rectangle (long side over short side), and its area as a share of the frame."""
     a = alpha[mask]
     pts = cv2.findNonZero(mask.astype(np.uint8))
     (_, _), (rw, rh), _ = cv2.minAreaRect(pts)
-    return {"median_alpha": float(np.median(a)), "p90_alpha": float(np.percentile(a, 90)),
+    p10, p50, p90 = np.percentile(a, [10, 50, 90])
+    return {"median_alpha": float(p50), "p90_alpha": float(p90), "p10_alpha": float(p10),
             "aspect": float(max(rw, rh) / max(1.0, min(rw, rh))), "area": float(mask.mean())}
 
 
-CUE_SCALE = {"median_alpha": 0.1, "p90_alpha": 0.1, "aspect": 0.5}
+CUE_SCALE = {"median_alpha": 0.1, "p90_alpha": 0.1, "p10_alpha": 0.1, "aspect": 0.5}
 """The unit of each cue's miss in :func:`classify`: about its spread within one class."""
 
 
 def classify(cues: dict[str, float], candidates: tuple[ClassCue, ...]) -> str:
     """The class whose cue ranges the region misses by least (sum over cues of the distance outside the
-    range, in units of :data:`CUE_SCALE`); ties go to the first listed."""
+    range, in units of :data:`CUE_SCALE`); ties go to the first listed. A cue the region lacks counts as
+    met."""
     best, best_miss = candidates[0].name, float("inf")
     for c in candidates:
         miss = 0.0
         for key, (lo, hi) in c.ranges():
+            if key not in cues:
+                continue
             v = cues[key]
             miss += max(0.0, lo - v, v - hi) / CUE_SCALE[key]
         if miss < best_miss:
