@@ -8,6 +8,10 @@
 * :mod:`~model.evaluation.inference`: the network's pass over a dataset into an evaluator (the validation);
 * :mod:`~model.evaluation.official`: the one runner of the Panoptic Parts toolkit's own PartPQ;
 * :mod:`~model.evaluation.seed_table`: several training seeds' test-set scores (``monitorgen seeds``).
+* :mod:`~model.evaluation.breakdown`: each ground-truth instance's fate (matched, wrong parts, missed, wrong
+  class, merged, split, poor mask) and the PartPQ points each fate costs, as an evaluator;
+* :mod:`~model.evaluation.breakdown_runs`: that breakdown over stored predictions of several runs
+  (``monitorgen breakdown``).
 
 The job that scores test sets and writes ``results.md`` and Figure 7 is :mod:`monitorgen.evaluate`, with the
 other jobs. Must not import the training engine, the export or anything of monitorgen but its ground floor
