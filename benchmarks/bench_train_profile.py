@@ -37,6 +37,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 
 from model.data import TrainSet, collate
 from model.efficientpps import EfficientPPS
+from model.engine.memory import keep_freed_memory
 from model.engine.optim import build_optimizer
 from model.heads.roi_align import BACKWARDS, MultiScaleRoIAlign
 from model.export import checkpoint
@@ -80,6 +81,8 @@ DEFAULT_VARIANTS = [
     "old_relu6=bench.legacy=activations",
     "old_exact=bench.legacy=losses+heads+activations",
     "old_roi_align=bench.legacy=roi_align",
+    "old_lovasz_sort=bench.legacy=lovasz_sort",
+    "old_bn_fold=bench.legacy=bn_fold",
 ]
 """``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster). The
 ``old_*`` variants run the default step on former paths (:mod:`benchmarks.legacy_step`) that an exact speed-up
@@ -319,13 +322,17 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAME=KEY=VALUE[,KEY=VALUE]: an A/B variant (default: the speed-ups of DEFAULT_VARIANTS)")
     p.add_argument("--threads", type=int, default=THREADS, help="torch intra-op threads (make train: 2)")
     p.add_argument("--no-profile", action="store_true")
+    p.add_argument("--malloc", choices=("keep", "system"), default="keep",
+                   help="keep: freed memory stays in the heap, as the engine sets it (model.engine.memory); "
+                        "system: glibc's default (large blocks mapped and unmapped each step)")
     p.add_argument("--out", type=Path, default=None, help="also write the figures here (JSON)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
+    kept = keep_freed_memory() if args.malloc == "keep" else False
     config = load_config(args.config)
     dataset = args.dataset if (args.dataset / "dataset.json").is_file() else None
     result: dict = {"config": str(args.config), "threads": args.threads, "batch_size": config.batch_size,
-                    "input_size": config.model.input_size, "torch": torch.__version__,
+                    "input_size": config.model.input_size, "torch": torch.__version__, "malloc_keeps_freed": kept,
                     "weights": None if args.weights is None else str(args.weights)}
     if not args.no_profile:
         images, targets, taxonomy, source = batch_from(config, dataset)

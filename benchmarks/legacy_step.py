@@ -10,7 +10,11 @@ checks each new path against them (the same values and gradients to float tolera
 * ``activations``: the backbone's ReLU6 in place in training (autograd then copies each one's input first);
 * ``roi_align``: torchvision's RoIAlign as it is, forward and backward each one serial loop
   (:mod:`model.heads.roi_align` computes the same gradient as one sparse-dense product and the same forward on
-  channel slices in parallel threads).
+  channel slices in parallel threads);
+* ``lovasz_sort``: the Lovasz term's comparison sort of the float errors, descending (:func:`model.losses.
+  sort_descending` radix-sorts their bit patterns as int32 keys, ties in pixel order);
+* ``bn_fold``: the backbone's frozen BatchNorms as their own passes after each conv (:mod:`model.backbone`
+  folds them into the convs' weights at each call, training too).
 
 Nothing here is used by training itself.
 """
@@ -28,12 +32,12 @@ import model.efficientpps
 import model.heads.part
 import model.heads.semantic
 import model.losses
-from model.backbone import set_inplace_activations
+from model.backbone import fold_batch_norm_in_forward, set_inplace_activations, unfold_batch_norm_in_forward
 from model.heads.roi_align import MultiScaleRoIAlign
 from model.heads.semantic import classify, concat_trunk
 from model.losses import IGNORE_INDEX
 
-LEGACY_PATHS = ("losses", "heads", "activations", "roi_align")
+LEGACY_PATHS = ("losses", "heads", "activations", "roi_align", "lovasz_sort", "bn_fold")
 
 
 def indexed_top_k_mean(per_pixel: torch.Tensor, valid: torch.Tensor, top_fraction: float) -> torch.Tensor:
@@ -67,6 +71,11 @@ def concat_classify_trunk(classifier: torch.nn.Module, maps: list[torch.Tensor],
     return classify(classifier, concat_trunk(maps), size)
 
 
+def float_sort_descending(errors: torch.Tensor) -> torch.Tensor:
+    """The former order of the Lovasz term's errors: torch's comparison sort of the floats, descending."""
+    return torch.sort(errors, descending=True).indices
+
+
 def check_paths(names: list[str]) -> list[str]:
     bad = [n for n in names if n not in LEGACY_PATHS]
     if bad:
@@ -92,4 +101,9 @@ def legacy(net: torch.nn.Module, names: list[str]) -> Iterator[None]:
             for pool in (m for m in net.modules() if isinstance(m, MultiScaleRoIAlign)):
                 stack.callback(setattr, pool, "backward", pool.backward)
                 pool.backward = "torchvision"
+        if "lovasz_sort" in names:
+            stack.enter_context(mock.patch.object(model.losses, "sort_descending", float_sort_descending))
+        if "bn_fold" in names:
+            unfold_batch_norm_in_forward(net.backbone)
+            stack.callback(fold_batch_norm_in_forward, net.backbone)
         yield

@@ -95,6 +95,34 @@ def batch_norms(module: nn.Module) -> list[nn.modules.batchnorm._BatchNorm]:
     return [m for m in module.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
 
 
+def _conv_norm_pairs(module: nn.Module):
+    """(parent, name, conv, bn) for every BatchNorm that directly follows a Conv2d of its width (in registration
+    order, the order timm's and torchvision's blocks run them)."""
+    last_conv: nn.Conv2d | None = None
+    pairs = []
+
+    def visit(parent: nn.Module) -> None:
+        nonlocal last_conv
+        for name, child in list(parent.named_children()):
+            if isinstance(child, nn.Conv2d):
+                last_conv = child
+            elif isinstance(child, nn.modules.batchnorm._BatchNorm):
+                conv, last_conv = last_conv, None
+                if conv is not None and conv.out_channels == child.num_features:
+                    pairs.append((parent, name, conv, child))
+            else:
+                visit(child)
+
+    visit(module)
+    return pairs
+
+
+def _norm_affine(bn: nn.modules.batchnorm._BatchNorm) -> tuple[torch.Tensor, torch.Tensor]:
+    """A frozen BN as ``y = s x + t``: ``s = gamma / sqrt(var + eps)``, ``t = beta - mean s``."""
+    scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+    return scale, bn.bias - bn.running_mean * scale
+
+
 def fold_batch_norm(module: nn.Module) -> int:
     """Fold every BatchNorm that directly follows a Conv2d (in registration order) into that conv, in place.
 
@@ -103,34 +131,74 @@ def fold_batch_norm(module: nn.Module) -> int:
     replaced by its activation (timm's BatchNormAct2d) or an identity. Returns the number folded. Only valid
     for BNs in eval mode (frozen): the caller checks. Saves the separate BN pass at inference (~12 % of it).
     """
-    folded = 0
-    last_conv: nn.Conv2d | None = None
+    unfold_batch_norm_in_forward(module)
+    pairs = _conv_norm_pairs(module)
+    for parent, name, conv, bn in pairs:
+        with torch.no_grad():
+            scale, bias = _norm_affine(bn)
+            if conv.bias is not None:
+                bias = bias + conv.bias * scale
+            conv.weight.mul_(scale.view(-1, 1, 1, 1))
+            conv.bias = nn.Parameter(bias, requires_grad=conv.weight.requires_grad)
+        activation = nn.Sequential(bn.drop, bn.act) if hasattr(bn, "act") else nn.Identity()
+        setattr(parent, name, activation)
+    return len(pairs)
 
-    def visit(parent: nn.Module) -> None:
-        nonlocal folded, last_conv
-        for name, child in list(parent.named_children()):
-            if isinstance(child, nn.Conv2d):
-                last_conv = child
-            elif isinstance(child, nn.modules.batchnorm._BatchNorm):
-                conv = last_conv
-                last_conv = None
-                if conv is None or conv.out_channels != child.num_features:
-                    continue
-                with torch.no_grad():
-                    scale = child.weight / torch.sqrt(child.running_var + child.eps)
-                    bias = child.bias - child.running_mean * scale
-                    if conv.bias is not None:
-                        bias = bias + conv.bias * scale
-                    conv.weight.mul_(scale.view(-1, 1, 1, 1))
-                    conv.bias = nn.Parameter(bias, requires_grad=conv.weight.requires_grad)
-                activation = nn.Sequential(child.drop, child.act) if hasattr(child, "act") else nn.Identity()
-                setattr(parent, name, activation)
-                folded += 1
-            else:
-                visit(child)
 
-    visit(module)
-    return folded
+class NormFoldedConv2d(nn.Conv2d):
+    """A Conv2d that runs with its following frozen BatchNorm folded into its weights at each call:
+    ``conv(x, W s) + t`` (``s``, ``t``: :func:`_norm_affine`), so the gradient reaches ``W`` through ``W s``.
+    The parameters stay where they were (the same state dict); only :func:`fold_batch_norm_in_forward` makes one."""
+
+    _folded_norm: tuple[nn.modules.batchnorm._BatchNorm]  # a tuple: not registered as a submodule
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        scale, bias = _norm_affine(self._folded_norm[0])
+        if self.bias is not None:
+            bias = bias + self.bias * scale
+        return self._conv_forward(x, self.weight * scale.view(-1, 1, 1, 1), bias)
+
+
+class FoldedNorm(nn.BatchNorm2d):
+    """A BatchNorm whose affine map runs in the conv before it (:class:`NormFoldedConv2d`): only its activation
+    (timm's BatchNormAct2d) is left, or nothing. Its parameters and statistics stay in place."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.act(self.drop(x)) if hasattr(self, "act") else x
+
+
+_FOLDED_NORMS: dict[type, type] = {}
+
+
+def _folded_norm_class(cls: type) -> type:
+    """``cls`` (a BatchNorm class) with :class:`FoldedNorm`'s forward, one class per BatchNorm class."""
+    if cls not in _FOLDED_NORMS:
+        _FOLDED_NORMS[cls] = type(f"Folded{cls.__name__}", (FoldedNorm, cls), {"unfolded_class": cls})
+    return _FOLDED_NORMS[cls]
+
+
+def fold_batch_norm_in_forward(module: nn.Module) -> int:
+    """Run every frozen conv -> BN pair of ``module`` as one conv with folded weights, in training too: the same
+    values and gradients to float rounding, without BN's forward and backward passes over each feature map.
+    The modules change class in place (their parameters, buffers and state-dict keys do not); valid only
+    while the BNs are frozen (the caller checks). Returns the number of pairs."""
+    pairs = [(conv, bn) for _, _, conv, bn in _conv_norm_pairs(module)
+             if type(conv) is nn.Conv2d and not isinstance(bn, FoldedNorm)]
+    for conv, bn in pairs:
+        conv.__class__ = NormFoldedConv2d
+        conv._folded_norm = (bn,)
+        bn.__class__ = _folded_norm_class(type(bn))
+    return len(pairs)
+
+
+def unfold_batch_norm_in_forward(module: nn.Module) -> None:
+    """Undo :func:`fold_batch_norm_in_forward`: each conv and BN back to its own class."""
+    for m in module.modules():
+        if isinstance(m, NormFoldedConv2d):
+            m.__class__ = nn.Conv2d
+            del m._folded_norm
+        elif isinstance(m, FoldedNorm):
+            m.__class__ = m.unfolded_class
 
 
 INPUT_SAVING_ACTIVATIONS = (nn.Hardtanh, nn.SiLU)
@@ -156,8 +224,9 @@ class Backbone(nn.Module):
 
     ``frozen_bn`` freezes BatchNorm (ImageNet statistics and affine parameters stay fixed, as torchvision's
     detection models do with FrozenBatchNorm2d): the modules stay ``nn.BatchNorm2d`` but are held in eval
-    mode with ``requires_grad=False``. Keeping the native module (rather than a Python affine replacement)
-    keeps oneDNN's fused eval kernel, which is what makes channels_last pay off on CPU.
+    mode with ``requires_grad=False``, and each runs folded into the conv before it
+    (:func:`fold_batch_norm_in_forward`: ``conv(x, W s) + t``, in training too), so no BN pass over a
+    feature map runs forward or backward; the modules keep their parameters and state-dict keys.
 
     In training, the trained stages' ReLU6 (SiLU for B0) run out of place (:func:`set_inplace_activations`):
     in place, autograd copies each activation's input first, a full copy of every expanded feature map.
@@ -212,6 +281,7 @@ class Backbone(nn.Module):
             for bn in batch_norms(self):
                 for p in bn.parameters():
                     p.requires_grad_(False)
+            fold_batch_norm_in_forward(self)
         self.train(self.training)
 
     def train(self, mode: bool = True) -> "Backbone":

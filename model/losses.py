@@ -128,6 +128,17 @@ def weighted_top_k_cross_entropy(logits: torch.Tensor, target: torch.Tensor, wei
     return _top_k_mean(per_pixel, (target != ignore_index).flatten(1), top_fraction)
 
 
+def sort_descending(errors: torch.Tensor) -> torch.Tensor:
+    """The order of a stable descending sort of ``errors`` (1-D float32, >= 0, no NaN): ties keep pixel order.
+
+    A non-negative float32 orders as its bit pattern read as an int32, so ``INT32_MAX - bits`` sorts ascending
+    as the errors sort descending; torch sorts long 1-D integer keys by a parallel radix sort, some eight times
+    faster on the CPU than its comparison sort of the floats.
+    """
+    keys = torch.iinfo(torch.int32).max - errors.detach().contiguous().view(torch.int32)
+    return torch.sort(keys, stable=True).indices
+
+
 def _lovasz_grad(fg_sorted: torch.Tensor) -> torch.Tensor:
     """Increments of ``1 - IoU`` along the pixels sorted by decreasing error (Berman et al., Alg. 1)."""
     total = fg_sorted.sum()
@@ -162,8 +173,8 @@ def lovasz_softmax(logits: torch.Tensor, target: torch.Tensor, ignore_index: int
             continue
         fg = (t == k).to(probs.dtype)
         errors = (fg - probs[:, k]).abs()
-        errors_sorted, order = torch.sort(errors, descending=True)
-        losses.append(torch.dot(errors_sorted, _lovasz_grad(fg[order])))
+        order = sort_descending(errors)
+        losses.append(torch.dot(errors.gather(0, order), _lovasz_grad(fg[order])))
     return torch.stack(losses).mean() if losses else logits.sum() * 0.0
 
 

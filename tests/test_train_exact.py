@@ -9,11 +9,13 @@ import torch
 import torch.nn.functional as F
 from torch.profiler import profile
 
-from benchmarks.legacy_step import (cloned_dense_targets, concat_classify_trunk, indexed_top_k_mean, legacy)
-from model.backbone import Backbone
+from benchmarks.legacy_step import (cloned_dense_targets, concat_classify_trunk, float_sort_descending,
+                                    indexed_top_k_mean, legacy)
+from model.backbone import Backbone, NormFoldedConv2d, batch_norms
 from model.efficientpps import EfficientPPS
 from model.heads.semantic import SemanticHead, classify_trunk
-from model.losses import IGNORE_INDEX, _top_k_mean, class_balance_weights, dense_targets
+from model.losses import (IGNORE_INDEX, PartLoss, _top_k_mean, class_balance_weights, dense_targets, lovasz_softmax,
+                          sort_descending)
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
 
@@ -133,13 +135,20 @@ def test_a_training_step_on_the_new_paths_equals_the_former_paths_losses_and_gra
         losses = net(images, targets)
         return losses, torch.autograd.grad(sum(losses.values()), params, allow_unused=True)
 
+    net.part_loss = PartLoss(0.5, 1.0)  # make train's part loss, its Lovasz term included
     new, new_grads = step()
-    with legacy(net, ["losses", "heads", "activations"]):
+    with legacy(net, ["losses", "heads", "activations", "lovasz_sort"]):
         old, old_grads = step()
     assert new.keys() == old.keys()
     for name in new:
         assert torch.allclose(new[name], old[name], rtol=1e-5, atol=1e-7), name
     assert _same(new_grads, old_grads, rtol=1e-3, atol=1e-6)
+    with legacy(net, ["losses", "heads", "activations", "lovasz_sort", "bn_fold"]):
+        old, old_grads = step()  # BN's own passes: rounding through 50 layers, 1e-5 of each gradient's scale
+    for name in new:
+        assert torch.allclose(new[name], old[name], rtol=1e-4, atol=1e-6), name
+    assert all(float((a - b).abs().max()) <= 1e-4 * float(b.abs().max()) + 1e-7
+               for a, b in zip(new_grads, old_grads) if b is not None)
 
 
 def test_the_batch_is_built_in_the_networks_layout_with_the_same_values():
@@ -155,3 +164,70 @@ def test_the_batch_is_built_in_the_networks_layout_with_the_same_values():
             h, w = x.shape[1:]
             assert torch.equal(b[:, :h, :w], (x - net.image_mean) / net.image_std)
             assert float(b[:, h:].abs().sum() + b[:, :, w:].abs().sum()) == 0.0
+
+
+def test_the_lovasz_order_by_integer_keys_is_the_stable_descending_sort_of_the_errors():
+    g = torch.Generator().manual_seed(0)
+    errors = torch.rand(70000, generator=g)  # above torch's grain size: the radix path
+    errors[:500] = errors[500:1000]  # ties
+    errors[2000:3000] = 0.0
+    errors[3000] = 1.0
+    order = sort_descending(errors)
+    assert torch.equal(order, torch.sort(errors, descending=True, stable=True).indices)
+    small = errors[:300]
+    assert torch.equal(sort_descending(small), torch.sort(small, descending=True, stable=True).indices)
+
+
+def test_the_lovasz_term_on_integer_keys_equals_the_float_sorts_loss_and_gradient():
+    g = torch.Generator().manual_seed(1)
+    logits = torch.randn(2, 4, 40, 40, generator=g).mul_(3).requires_grad_()
+    target = torch.randint(0, 4, (2, 40, 40), generator=g)
+    target[0, :5] = IGNORE_INDEX
+    new, new_grad = _grads(lambda: lovasz_softmax(logits, target, background=0), logits)
+    with legacy(torch.nn.Module(), ["lovasz_sort"]):
+        old, old_grad = _grads(lambda: lovasz_softmax(logits, target, background=0), logits)
+    assert float(new) > 0 and torch.allclose(new, old, rtol=1e-6, atol=0)
+    assert torch.allclose(new_grad[0], old_grad[0], rtol=1e-5, atol=1e-8)
+    assert torch.equal(float_sort_descending(small := torch.tensor([0.2, 0.7, 0.1])), sort_descending(small))
+
+
+def _frozen_backbone(seed=0):
+    torch.manual_seed(seed)
+    net = Backbone(pretrained=False).train()
+    g = torch.Generator().manual_seed(seed + 1)
+    for bn in batch_norms(net):  # ImageNet-like statistics, not the identity map of a fresh BN
+        bn.running_mean.copy_(torch.randn(bn.num_features, generator=g) * 0.3)
+        bn.running_var.copy_(torch.rand(bn.num_features, generator=g) + 0.5)
+        bn.weight.data.copy_(torch.rand(bn.num_features, generator=g) + 0.5)
+        bn.bias.data.copy_(torch.randn(bn.num_features, generator=g) * 0.2)
+    return net
+
+
+def _batch_norm_ops(net, x):
+    with profile() as prof:
+        sum(f.square().sum() for f in net(x)).backward()
+    return sum("batch_norm" in e.name for e in prof.events())
+
+
+def test_the_frozen_batch_norm_folded_into_the_convs_gives_the_same_features_gradients_and_state_dict():
+    net = _frozen_backbone()
+    assert sum(isinstance(m, NormFoldedConv2d) for m in net.modules()) == 49  # every conv -> BN of Lite0
+    keys = list(net.state_dict())
+    x = torch.rand(1, 3, 64, 64)
+    params = [p for p in net.parameters() if p.requires_grad]
+    new, new_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
+    new_bn_ops = _batch_norm_ops(net, x)
+    wrapper = torch.nn.ModuleDict({"backbone": net})
+    with legacy(wrapper, ["bn_fold"]):
+        assert list(net.state_dict()) == keys
+        old, old_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
+        old_bn_ops = _batch_norm_ops(net, x)
+    assert torch.allclose(new, old, rtol=1e-5)
+    assert all(float((a - b).abs().max()) <= 1e-4 * float(b.abs().max()) for a, b in zip(new_grads, old_grads))
+    assert new_bn_ops == 0 < old_bn_ops
+    assert sum(isinstance(m, NormFoldedConv2d) for m in net.modules()) == 49  # folded again after the block
+    state = {k: v.clone() for k, v in net.state_dict().items()}
+    fresh = Backbone(pretrained=False)
+    fresh.load_state_dict(state)
+    fresh.train()
+    assert all(torch.equal(a, b) for a, b in zip(fresh(x), net(x)))

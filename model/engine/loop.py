@@ -30,6 +30,7 @@ from ..evaluation.val_scores import ValScores
 from . import distributed
 from .distributed import Dist, barrier
 from .log import Log, add_losses, empty_window, progress_bar, step_text, val_summary
+from .memory import keep_freed_memory
 from .optim import Training, build_training
 from .resume import State, restore, rng_kept, save_state, seed_everything, worker_init
 from .run_folder import Plan, keep_if_best, open_run_folder, plan_run, run_result
@@ -57,6 +58,8 @@ def train(dataset: str | Path, out: str | Path, config_path: str | Path | None =
     plan = plan_run(dataset, out, config_path, overrides, resume)
     config = plan.config
     dist, device = distributed.start(config)
+    if device.type == "cpu":
+        keep_freed_memory()  # each step reuses the last one's pages (model.engine.memory)
     trainset = TrainSet(plan.dataset, config.augment, config.seed, meta=plan.meta)
     valset = EvalSet(plan.dataset, "val", meta=plan.meta)
     seed_everything(config.seed)

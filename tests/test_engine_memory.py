@@ -1,0 +1,40 @@
+"""The training process keeps freed memory in its heap (model.engine.memory): after a warm-up, a step that
+makes and frees large maps touches no new pages. Measured in a fresh process: the setting is process-wide,
+and a training test earlier in the session may have made it."""
+
+import json
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PROBE = """
+import json, resource, torch
+from model.engine.memory import keep_freed_memory
+
+def step():  # a forward and backward's pattern: large maps made, used, freed (48 MiB, above glibc's mmap threshold)
+    x = torch.ones(12 * 1024 * 1024, requires_grad=True)
+    (x * 2).clamp(0, 1).sum().backward()
+
+def faults(warm_up):  # minor page faults of one step after the warm-up steps
+    for _ in range(warm_up):
+        step()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    step()
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+default = faults(3)
+kept = keep_freed_memory()
+print(json.dumps({"default": default, "kept": kept, "after": faults(3)}))
+"""
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="a glibc setting")
+def test_a_step_after_the_warm_up_reuses_the_freed_pages():
+    out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True,
+                         env={"OMP_NUM_THREADS": "1", "PATH": ""}, cwd=Path(__file__).resolve().parents[1])
+    faults = json.loads(out.stdout.strip().splitlines()[-1])
+    assert faults["kept"]
+    assert faults["default"] > 20000 > 1000 > faults["after"]  # ~4 x 12288 pages mapped afresh, then none
