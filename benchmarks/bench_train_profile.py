@@ -288,8 +288,7 @@ def ab(variants: dict[str, list[str]], config_path: Path, dataset: Path | None, 
     for name, overrides in variants.items():
         config_overrides, bench = split_overrides(overrides)
         steps[name] = Step(load_config(config_path, config_overrides), images, targets, taxonomy, bench, weights)
-    for s in steps.values():
-        s()
+    first = {name: s() for name, s in steps.items()}  # a compiled variant compiles here
     times: dict[str, list[float]] = {k: [] for k in steps}
     for _ in range(rounds):
         for name, s in steps.items():
@@ -299,7 +298,7 @@ def ab(variants: dict[str, list[str]], config_path: Path, dataset: Path | None, 
         ratio = float(np.median(np.array(times["baseline"]) / np.array(t)))
         out[name] = {"overrides": variants.get(name, []), "step_s": round(float(np.median(t)), 3),
                      "images_per_s": round(base.batch_size / float(np.median(t)), 2),
-                     "speedup_vs_baseline": round(ratio, 3)}
+                     "speedup_vs_baseline": round(ratio, 3), "first_step_s": round(first[name], 2)}
         if steps[name].legacy:  # a former path: the current one's speed-up is the inverse
             out[name]["current_path_speedup"] = round(1.0 / ratio, 3)
     return out
@@ -347,7 +346,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, r in result["ab"].items():
             current = f"  (current path x{r['current_path_speedup']:.2f})" if "current_path_speedup" in r else ""
             print(f"{name:24s} step {r['step_s']:6.3f} s  {r['images_per_s']:5.2f} images/s  "
-                  f"x{r['speedup_vs_baseline']:.2f} vs baseline  {','.join(r['overrides'])}{current}")
+                  f"x{r['speedup_vs_baseline']:.2f} vs baseline  (first step {r['first_step_s']:.1f} s)  "
+                  f"{','.join(r['overrides'])}{current}")
     if "ab" in result:
         result["train_step_speedup_freeze2"] = result["ab"].get("freeze2", {}).get("speedup_vs_baseline")
         result["train_step_speedup_exact"] = result["ab"].get("old_exact", {}).get("current_path_speedup")

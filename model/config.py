@@ -34,6 +34,11 @@ class EfficientPPSConfig:
             (detectron2's ``FREEZE_AT``, counted in our stages: 0 trains all; 1 freezes the stem and the stages
             up to stride 4, as detectron2's default of 2 freezes ResNet's stem and res2; 2 also the stride-8
             stage). Frozen stages run without autograd: no backward through them, the largest feature maps.
+        compile: ``torch.compile`` (inductor; on the CPU it builds C++ with the machine's compiler, offline) the
+            backbone, FPN, semantic and part heads (not the instance head: its RoI counts vary per batch). The
+            first training step pays the compilation (docs/training.md, "Where a training step's time goes");
+            the compiled kernels round differently from eager ones, so a compiled run's seeds differ from an
+            eager run's. Off by default.
     Feature pyramid and heads
         fpn_channels: width of the 2-way FPN (EfficientPS 256; 96 suits a CPU; configs/fast.toml's 64 is faster,
             its accuracy not shown to hold: docs/scale.md).
@@ -100,6 +105,7 @@ class EfficientPPSConfig:
     weights_path: str | None = None
     frozen_backbone_bn: bool = True
     freeze_at: int = 0
+    compile: bool = False
 
     fpn_channels: int = 96
     head_channels: int = 64
