@@ -53,6 +53,10 @@ class Candidate:
     clear: bool = False
     """Its pinch fits, or the least blocked one has less than :attr:`.fit.FitConfig.clear_share` of a finger's
     footprint too high (set by the trial's check)."""
+    hm: F.HeightMap | None = None
+    """The height map its pinches were checked in (the view's, its cut-off pixels another object's)."""
+    lug_under: float = 0.0
+    """The lug's underside over the support plane, the check's reference height, m."""
 
     @property
     def fits(self) -> bool:
@@ -81,8 +85,29 @@ class Candidate:
         p = self.pinch or self.fallback
         if p is not None:
             out.update(turn_deg=float(np.rad2deg(p.turn)), inset_mm=float(1000 * p.inset),
-                       shift_mm=float(1000 * p.shift))
+                       shift_mm=float(1000 * p.shift), opening_mm=float(1000 * p.opening))
         return out
+
+
+def choose_pinch(cand: Candidate, memory: F.FailureMemory, fit: F.FitConfig, inset: float) -> None:
+    """The candidate's pinch checked in its height map (:func:`.fit.choose`), the failure memory's exclusions and
+    landings applied: sets ``pinch``, ``verdict``, ``checked``, ``fallback`` and ``clear``."""
+    result, point = cand.result, cand.point
+    cand.pinch, cand.verdict, cand.checked, cand.fallback = F.choose(
+        point, result.closing, result.axis, cand.hm, cand.target.instance, cand.lug_under, memory, fit, inset)
+    cand.clear = cand.fits or (cand.checked > 0 and cand.verdict.share < fit.clear_share)
+
+
+def rank(cands: list[Candidate], fit: F.FitConfig) -> list[Candidate]:
+    """The candidates in the order they are tried: :meth:`Candidate.key`, then (stable) a hopeless pinch after
+    any other as clear and as trusted."""
+    def hopeless(k: Candidate) -> bool:
+        return k.verdict is not None and k.pinch is None and k.verdict.hopeless(fit)
+
+    out = sorted(cands, key=Candidate.key)
+    out.sort(key=lambda k: (not isinstance(k.result, G.GraspPoint), not k.clear,
+                            not (k.cues is not None and k.cues.trusted), hopeless(k)))
+    return out
 
 
 def _outline(bag_px: np.ndarray, seal_px: np.ndarray, view: View, height: float, cfg: TrialConfig,

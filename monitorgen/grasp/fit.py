@@ -116,6 +116,9 @@ class FitConfig:
     """Further in along the lug than the perceived grasp point, m (the 22 mm pad stays on a 20-22 mm lug)."""
     shifts: tuple[float, ...] = (0.005, -0.005)
     """Sideways along the closing direction, m."""
+    openings: tuple[float, ...] = (0.054,)
+    """Narrower pre-openings tried (the 2F-85 opens to any width): 5 mm to spare each side of the widest lug, so
+    each pad comes down nearer the lug's end, where what the lug lies on is no higher than its underside, m."""
     landing_radius: float = 0.008
     """A pad that landed above the lug marks a disc of this radius at its height as blocked for the pick's
     later trials, m."""
@@ -188,11 +191,18 @@ class Pinch:
     """How far in from the bag's far end along its axis the fingers reach (0: not known), m."""
     shift: float = 0.0
     """Sideways, along the closing direction (the lug stays between the pads: 12 mm to spare each side), m."""
+    opening: float = 0.0
+    """Between the pads' inner faces as the fingers descend (0: :attr:`FitConfig.opening`), m."""
 
     @property
     def change(self) -> float:
-        """How far from the perceived pinch (1 = a 4 degree turn, a 3 mm inset or a 5 mm shift sideways)."""
-        return abs(np.rad2deg(self.turn)) / 4.0 + self.inset / 0.003 + abs(self.shift) / 0.005
+        """How far from the perceived pinch (1 = a 4 degree turn, a 3 mm inset, a 5 mm shift sideways or the
+        fingers pre-opened narrower)."""
+        return abs(np.rad2deg(self.turn)) / 4.0 + self.inset / 0.003 + abs(self.shift) / 0.005 + (self.opening > 0)
+
+    def width(self, cfg: "FitConfig") -> float:
+        """Between the pads' inner faces as the fingers descend, m."""
+        return self.opening or cfg.opening
 
 
 @dataclass
@@ -228,7 +238,8 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
     near = (np.abs(u) < cfg.palm_half + cfg.margin + cfg.fill_radius) & (np.abs(v) < cfg.palm_half_along + 0.02)
     own = hm.instance == target_instance
     inner = cfg.lug_half_width - cfg.margin
-    outer = cfg.opening / 2 + cfg.pad + cfg.finger + cfg.margin
+    w = pinch.width(cfg)
+    outer = w / 2 + cfg.pad + cfg.finger + cfg.margin
     along = cfg.pad_half_width + cfg.margin
     high, blocking, own_blocked, share = [], [], [], 0.0
     for side in (-1.0, 1.0):
@@ -240,11 +251,11 @@ def check(pinch: Pinch, hm: HeightMap, target_instance: int, lug_under: float, c
         # the target's own points block only where a pad comes down (not in the strip it closes through, where
         # a tilted lug's high end is what it pinches) and above the lug's top (its chamber, a fold)
         own_core = own[core]
-        landing = us[core] >= cfg.opening / 2 - cfg.margin
+        landing = us[core] >= w / 2 - cfg.margin
         too = (h > lug_under + cfg.tolerance + np.where(own_core, cfg.lug_thickness, 0.0)) & (~own_core | landing)
         # where the pad itself comes down (no margin) the bag's own pixels mean its body or a fold lies there
         # (a flat, well-seen bag has none: its rim strip starts further in): seen through, it still blocks
-        under = (us >= cfg.opening / 2) & (us <= cfg.opening / 2 + cfg.pad + cfg.finger) & (
+        under = (us >= w / 2) & (us <= w / 2 + cfg.pad + cfg.finger) & (
             np.abs(v) <= cfg.pad_half_width) & near
         on_own = int((under & own).sum())
         if on_own >= max(cfg.min_points, int(np.ceil(cfg.own_share * under.sum()))):
@@ -292,18 +303,20 @@ def variants(point: np.ndarray, closing: np.ndarray, axis: np.ndarray, cfg: FitC
     perceived point's distance in from the far end (for each candidate's ``reach``)."""
     out = []
     lug_axis = np.asarray(axis, float)[:2] / np.linalg.norm(axis[:2])
-    outer = cfg.opening / 2 + cfg.pad + cfg.finger
     n = np.asarray(closing, float)[:2] / np.linalg.norm(closing[:2])
-    for inset in (0.0, *cfg.insets):
-        inset = inset + first_inset
-        for shift in (0.0, *cfg.shifts):
-            g = np.r_[point[:2] - inset * lug_axis + shift * n, point[2]]
-            for turn in (0.0, *np.deg2rad(cfg.turns_deg)):
-                # the fingers' corner deepest into the bag: t_g + outer |sin(turn)| + half-width cos(turn)
-                reach = base_inset + inset + outer * abs(np.sin(turn)) + cfg.pad_half_width * np.cos(turn)
-                out.append(Pinch(g, _rotate(n, turn), float(turn), float(inset), float(reach), float(shift)))
-    # at a tie: further in before shifted before turned
-    out.sort(key=lambda p: (round(p.change, 6), p.turn != 0.0, p.shift != 0.0))
+    for opening in (0.0, *cfg.openings):
+        outer = (opening or cfg.opening) / 2 + cfg.pad + cfg.finger
+        for inset in (0.0, *cfg.insets):
+            inset = inset + first_inset
+            for shift in (0.0, *cfg.shifts):
+                g = np.r_[point[:2] - inset * lug_axis + shift * n, point[2]]
+                for turn in (0.0, *np.deg2rad(cfg.turns_deg)):
+                    # the fingers' corner deepest into the bag: t_g + outer |sin(turn)| + half-width cos(turn)
+                    reach = base_inset + inset + outer * abs(np.sin(turn)) + cfg.pad_half_width * np.cos(turn)
+                    out.append(Pinch(g, _rotate(n, turn), float(turn), float(inset), float(reach), float(shift),
+                                     float(opening)))
+    # at a tie: further in before shifted before turned before pre-opened narrower
+    out.sort(key=lambda p: (round(p.change, 6), p.opening > 0, p.turn != 0.0, p.shift != 0.0))
     return out
 
 
@@ -325,7 +338,8 @@ class FailureMemory:
         n = np.asarray(closing_used, float)[:2] / np.linalg.norm(closing_used[:2])
         for side, what in zip((-1.0, 1.0), touched):
             if what is not None and what != "table":
-                self.landings.append((pinch.point[:2] + side * (cfg.opening / 2 + cfg.pad / 2) * n, float(height)))
+                self.landings.append((pinch.point[:2] + side * (pinch.width(cfg) / 2 + cfg.pad / 2) * n,
+                                      float(height)))
 
     def with_landings(self, hm: HeightMap, cfg: FitConfig = FitConfig()) -> HeightMap:
         """The height map with each landing's disc added (instance -1: another object, seen by touch)."""

@@ -20,7 +20,10 @@ above the lug's top (another object, the lug's own edge): the pinch is given up 
 
 Object detection. After the close, each finger's slide is read: both stopped at least ``detect_gap`` short of
 closed means an object between the pads (the 2F-85 reports the same from its motor current); both closed
-means nothing was caught and the lift is skipped (the trial's outcome says so).
+means nothing was caught and the lift is skipped (the trial's outcome says so). Where the pads stopped is the
+object's width, ``0.085 - s_l - s_r`` (``s``: the fingers' slides): less than ``min_width_share`` of the lug's
+width across the pads (``2 h_w cos(rho)`` for a lug rolled by ``rho``) is not the lug held by its two ends
+but its slope or its thickness, and the lift is skipped too.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ from .scene import FINGER_CLOSED, FINGER_OPEN, TCP_SITE, GraspScene
 
 NOTHING_CAUGHT = "closed on nothing"
 LANDED_HIGH = "pad landed above the lug"
+NARROW = "closed narrower than the lug"
+FINGER_SPAN = 2 * FINGER_CLOSED
+"""Between the pads' inner faces with both fingers open, m (each finger's slide is 0 open, FINGER_CLOSED shut)."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +57,12 @@ class PinchConfig:
     """A contact this far above the expected fingertip height (the lug's 6 mm and 4 mm more): a pad landed on
     something above the top of the lug where it was seen (the pinch would close over it), so the pinch is given
     up before closing; below that it closes (a clear lug seen partly through is higher than its estimate, and
-    the pads stop on what it lies on), m."""
+    the pads stop on what it lies on; on the tuning seeds giving up at 5 mm left the pile as it was, and the
+    same pad landed there again in every later trial), m."""
+    min_width_share: float = 0.7
+    """Fingers closed to less than this share of the lug's width across the pads: they pinched the lug's slope
+    or its thickness, not its two ends (the 2F-85 reports where its fingers stopped); no lift. On the tuning
+    seeds the held pinches stopped at 32-40 mm (0.75-0.95 of the width), the failed ones at 5-23 mm."""
     push_press: float = 0.002
     """How far below the contact the closed fingers slide (presses the bag so it follows), m."""
     push_time: float = 0.8
@@ -141,18 +152,21 @@ def guarded_down(planner: Planner, executor: Executor, point: np.ndarray, bottom
 
 
 def pinch(planner: Planner, executor: Executor, point: np.ndarray, closing: np.ndarray, support_z: float,
-          motion: MotionConfig, cfg: PinchConfig = PinchConfig(), step=None) -> tuple[dict, np.ndarray] | None:
-    """Approach, guarded descent, close, and (where an object is detected) lift and hold, at ``point``
-    (fingertip height) closing along ``closing``: (the record, the joint angles above, for the retreat); None
-    where the pinch is out of reach (nothing moved)."""
+          motion: MotionConfig, cfg: PinchConfig = PinchConfig(), step=None, lug_width: float | None = None,
+          opening: float = 0.0) -> tuple[dict, np.ndarray] | None:
+    """Approach, guarded descent, close, and (where an object is detected, no narrower than ``min_width_share``
+    of ``lug_width``, the lug's width across the pads) lift and hold, at ``point`` (fingertip height) closing
+    along ``closing``, the fingers pre-opened to ``opening`` between the pads (0: the motion's ``pre_open``): (the record, the joint angles above, for the retreat); None where the pinch is out of
+    reach (nothing moved)."""
     s, d = executor.scene, executor.data
     found = planner.above(point, closing, d.qpos[s.arm_qpos_adr].copy(), motion.approach_height)
     if found is None:
         return None
     n, q_above = found
-    executor.run([Segment(q_above, motion.move_time, motion.pre_open, "approach")], step)
+    pre_open = motion.pre_open if not opening else (FINGER_SPAN - opening) / 2
+    executor.run([Segment(q_above, motion.move_time, pre_open, "approach")], step)
     bottom = max(point[2] - cfg.overshoot, support_z - cfg.floor)
-    got = guarded_down(planner, executor, point, bottom, n, motion.pre_open, motion.descend_time, cfg, step)
+    got = guarded_down(planner, executor, point, bottom, n, pre_open, motion.descend_time, cfg, step)
     if got is None:
         return None
     info = got
@@ -166,7 +180,10 @@ def pinch(planner: Planner, executor: Executor, point: np.ndarray, closing: np.n
     fingers = d.qpos[s.finger_qpos_adr]
     info["fingers_mm"] = [float(1000 * f) for f in fingers]
     info["object_detected"] = bool(np.all(fingers < FINGER_CLOSED - cfg.detect_gap))
-    if not info["object_detected"]:
+    gap = FINGER_SPAN - float(fingers.sum())
+    info["narrow"] = bool(info["object_detected"] and lug_width is not None and gap < cfg.min_width_share * lug_width)
+    info["lifted"] = info["object_detected"] and not info["narrow"]
+    if not info["lifted"]:
         return info, q_above
     tip = tcp_position(s, d)
     lift = planner.line(tip, tip + np.array([0.0, 0.0, motion.lift_height]), n)

@@ -94,7 +94,8 @@ FAILURE_CLASSES = (HELD, NO_BAG, NO_SEAL, WRONG_END, OUT_OF_VIEW, ON_OTHER, COLL
                    IK, OTHER)
 _BY_OUTCOME = {"held": HELD, G.NO_BAG: NO_BAG, C.LONGER: NO_BAG, C.WIDER: NO_BAG, G.NO_SEAL: NO_SEAL,
                C.FAINT: NO_SEAL, G.SEAL_NOT_AT_END: WRONG_END, T.LUG_AT_BORDER: OUT_OF_VIEW,
-               P.NOTHING_CAUGHT: MISSED, T.DROPPED: SLIPPED, T.NOT_BY_LUG: NOT_BY_LUG, T.UNREACHABLE: IK}
+               P.NOTHING_CAUGHT: MISSED, P.NARROW: MISSED, T.DROPPED: SLIPPED, T.NOT_BY_LUG: NOT_BY_LUG,
+               T.UNREACHABLE: IK}
 
 
 def failure_class(trial: dict) -> str:
@@ -105,8 +106,8 @@ def failure_class(trial: dict) -> str:
     end". A pad that came down above the lug: on another object where a pad touched an object other than the
     target, else a collision in the descent. Otherwise by the outcome: no bag (none seen, or every mask longer or
     wider than any bag design), no seal (none seen, or too faint), lug out of view (at the image border), missed
-    the lug (closed on nothing), slipped in the lift (not held after it), held but not by the lug, IK (the grasp
-    point out of reach); anything else: other.
+    the lug (closed on nothing, or narrower than the lug: not by its ends, so not lifted), slipped in the lift (not
+    held after it), held but not by the lug, IK (the grasp point out of reach); anything else: other.
     """
     outcome = trial.get("outcome")
     if outcome == "held":
@@ -177,7 +178,8 @@ def choices(picks: list[dict]) -> dict:
             "second_looks_kept": sum(t.get("second_look", {}).get("kept") == "second" for t in trials),
             "pinch_choice": dict(sorted(kinds.items())),
             "pushes": sum(len(t.get("pushes", [])) for t in trials),
-            "contact_stops": sum(bool(t.get("descent", {}).get("contact")) for t in trials)}
+            "contact_stops": sum(bool(t.get("descent", {}).get("contact")) for t in trials),
+            "re_descents": sum(len(t.get("blocked_descents", [])) for t in trials)}
 
 
 def _count(values) -> dict[str, int]:
@@ -212,7 +214,8 @@ def outcome_table(runs: dict[str, list[dict]]) -> str:
     for n in names:
         s = sums[n]
         lines.append(f"{n}: pinches {s['pinch_choice']}, {s['pushes']} pushes, {s['contact_stops']} descents "
-                     f"stopped on contact, {s['second_looks']} second looks ({s['second_looks_kept']} kept)")
+                     f"stopped on contact ({s.get('re_descents', 0)} re-planned after a stop above the lug), "
+                     f"{s['second_looks']} second looks ({s['second_looks_kept']} kept)")
     return "\n".join(lines)
 
 

@@ -235,6 +235,39 @@ class GraspScene:
                 return self.bag_lowest_z(data, b)
         return _lowest(self.model, data, next(o for o in self.others if o.index == k).collision_geoms)
 
+    def nearest_bag(self, data: mujoco.MjData, point: np.ndarray) -> tuple[SceneBag, float]:
+        """(the live bag whose lug centre lies nearest ``point`` in the table plane, that distance in mm)."""
+        live = [b for b in self.bags if not self.is_parked(data, b.index)]
+        dist = [float(np.linalg.norm(point[:2] - self.lug_position(data, b)[:2])) for b in live]
+        i = int(np.argmin(dist))
+        return live[i], 1000 * dist[i]
+
+    def nearest_seal_mm(self, data: mujoco.MjData, point: np.ndarray) -> float:
+        """Distance (table plane, mm) from ``point`` to the nearest live bag's seal (its seal geoms' centre): a
+        grasp point nearer a seal than any lug went to the wrong end."""
+        seals = [data.geom_xpos[b.seal_geoms].mean(axis=0) for b in self.bags if not self.is_parked(data, b.index)]
+        return float(1000 * min(np.linalg.norm(point[:2] - q[:2]) for q in seals))
+
+    def held(self, data: mujoco.MjData, success_height: float) -> tuple[SceneBag | None, bool, dict]:
+        """(the bag held at its lug: its lowest point ``success_height`` over the table and both pads on its lug,
+        or None; whether some bag was lifted pinched by both pads; the record of the bag the pads touch)."""
+        held, lifted, info = None, False, {}
+        for b in self.bags:
+            if self.is_parked(data, b.index):
+                continue
+            low = self.bag_lowest_z(data, b)
+            left, right = self.finger_contacts(data, bag=b)
+            on_lug = all(self.finger_contacts(data, lug_only=True, bag=b))
+            if left or right or low >= success_height:
+                info = {"bag_height_m": float(low), "contacts": [bool(left), bool(right)], "held_by_lug": on_lug,
+                        "held_bag": b.index, "bend_rad": float(np.abs(data.qpos[b.hinge_qpos_adr]).sum())}
+            if low >= success_height and left and right:
+                lifted = True
+                if on_lug:
+                    held = b
+                    break
+        return held, lifted, info
+
     def finger_contacts(self, data: mujoco.MjData, lug_only: bool = False, bag: SceneBag | None = None
                         ) -> tuple[bool, bool]:
         """Whether each pad touches a bag (``lug_only``: its lug panel, where the bag is to be held)."""
@@ -248,6 +281,15 @@ class GraspScene:
                 if other >= 0 and int(self.model.geom_bodyid[other]) in bodies:
                     touching[i] = True
         return touching[0], touching[1]
+
+
+def moved_pose(a: np.ndarray, b: np.ndarray, distance: float, angle_deg: float) -> bool:
+    """Whether an object moved between poses ``a`` and ``b`` (position, quaternion: :meth:`GraspScene.object_pose`)
+    by more than ``distance`` or turned by more than ``angle_deg``."""
+    if np.linalg.norm(a[:3] - b[:3]) > distance:
+        return True
+    dot = abs(float(np.dot(a[3:], b[3:])))
+    return 2 * np.degrees(np.arccos(min(1.0, dot))) > angle_deg
 
 
 def _lowest(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> float:

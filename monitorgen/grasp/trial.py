@@ -33,8 +33,9 @@ pick, the next trial may also push first (``max_pushes``): the bag slides away f
 Where the chosen bag touches the image border the camera re-centres on it once within the trial. No target,
 no seal, a seal not at an end, or a lug cut by the image border are clear results of the trial (and a
 retry). (4) The pinch runs in the physics under force control (:func:`.pinch.pinch`: the descent stops on
-contact; a contact above the lug's top gives the pinch up; the gripper's object detection skips the lift of
-an empty pinch; the arm under joint servos: contacts push back). (5) Success: after the hold a bag's lowest
+contact; a contact above the lug's top gives the pinch up, and the pinch is chosen again on the same view, the
+landing marked, where another then fits; the gripper's object detection skips the lift of an empty pinch and
+of one closed narrower than the lug; the arm under joint servos: contacts push back). (5) Success: after the hold a bag's lowest
 point is at least ``success_height`` above the table and both pads touch it, at its lug (a pinch elsewhere
 that lifts it is recorded as such and is not a success). The held bag is then hung up (taken out of the
 scene: parked) and the gripper opens. Otherwise the failed pinch is remembered (:class:`.fit.FailureMemory`:
@@ -65,11 +66,12 @@ from . import grasp_point as G
 from . import lug as L
 from . import pinch as P
 from .bag import LUG_HALF_THICKNESS, BagPose
-from .candidate import Candidate, cut_target, footprint_blocked, locate, lug_at_border, second_choice, same_bag, touches_border
+from .candidate import (Candidate, choose_pinch, cut_target, footprint_blocked, locate, lug_at_border, rank,
+                        second_choice, same_bag, touches_border)
 from .motion import Executor, MotionConfig, Planner, Segment
 from .perceive import (Confidence, SplitConfig, View, look, part_iou, perceive, project, ray_to_height, split_instances,
                        support_plane, target_masks)
-from .scene import FINGER_OPEN, GraspScene
+from .scene import FINGER_OPEN, GraspScene, moved_pose
 
 LUG_AT_BORDER = "lug at the image border"
 UNREACHABLE = "grasp point out of reach"
@@ -112,9 +114,8 @@ class TrialConfig:
     second_look: bool = True
     second_looks: int = 3
     """Looks from other views (each from the next side of the bag: across its axis, the other side, along it)
-    while the chosen bag's cues disagree or its pinch is not clear, at most this many per trial."""
-    """Where the chosen bag's cues disagree or its pinch is not clear (and the perception has a confidence of its
-    own), look at it again from another view and keep the surer of the looks' views of it."""
+    while the chosen bag's cues disagree or its pinch is not clear (and the perception has a confidence of its
+    own), at most this many per trial; the surer of the looks' views of the bag is kept."""
     second_distance: float = 0.32
     second_elevation_deg: float = 70.0
     match_distance: float = 0.04
@@ -143,13 +144,16 @@ class TrialConfig:
     check_fit: bool = True
     """False: the straight pinch of the free bag, no check (the former behaviour, for comparison)."""
     max_pushes: int = 0
-    """Pushes per trial where no pinch fits (each then re-perceives). 0 by default: on seeds 101 and 102 the
-    pushes, made on piles 5-7 cm high, slid bags under others or to the image border ("no bag seen", "lug at
-    the image border" after them) more often than they freed a lug."""
+    """Pushes per trial where no pinch fits (each then re-perceives). 0: on seeds 101 and 102 the pushes slid bags
+    under others or to the image border more often than they freed a lug."""
     hopeless_pushes: int = 1
     """Pushes per trial of a bag whose pinch is hopeless (:meth:`.fit.Verdict.hopeless`: even its least blocked
     candidate comes down well onto another object), before its pinch is tried: on the tuning seeds such a pinch
     never held, and the bag stayed where it was for every later trial."""
+    descents: int = 3
+    """Descents per trial: one stopped above the lug (a pad landed on something, before closing) is remembered
+    and the pinch chosen again on the same view (:meth:`PickRunner._replan`; only a pinch that then fits is
+    tried), at most this many descents in all."""
     push_first: bool = False
     """Push as soon as no pinch fits (False: only once the least blocked pinch, tried instead, has failed; on
     seed 101's scenes pushing first slid bags to the image border and lost a scene's two bags)."""
@@ -251,22 +255,16 @@ class PickRunner:
             if isinstance(result, G.GraspPoint) and (cand.cues is None or cand.cues.rejected is None):
                 cand.blocked = footprint_blocked(t, labels, result, point, view, c)
                 cand.support_z = float(table[0] * point[0] + table[1] * point[1] + table[2])
-                straight = F.Pinch(point, result.closing)
+                cand.hm, cand.lug_under = bag_hm, point[2] - self.motion.fingertip_clearance - cand.support_z
                 if c.check_fit:
-                    lug_under = point[2] - self.motion.fingertip_clearance - cand.support_z
-                    cand.pinch, cand.verdict, cand.checked, cand.fallback = F.choose(
-                        point, result.closing, result.axis, bag_hm, t.instance, lug_under, memory, c.fit, c.inset)
+                    choose_pinch(cand, memory, c.fit, c.inset)
                 else:
-                    cand.pinch, cand.fallback = straight, straight
-                cand.clear = cand.fits or (cand.verdict is not None and cand.verdict.share < c.fit.clear_share)
+                    cand.pinch = cand.fallback = F.Pinch(point, result.closing)
+                    cand.clear = True
                 if lug_at_border(t.mask, result, view, c):
                     cand.result = G.NoGrasp(LUG_AT_BORDER)
             out.append(cand)
-        out.sort(key=Candidate.key)
-        # a hopeless pinch after any other as clear and as trusted (stable: the ranking's order within each)
-        out.sort(key=lambda k: (not isinstance(k.result, G.GraspPoint), not k.clear,
-                                not (k.cues is not None and k.cues.trusted), self._hopeless(k)))
-        return out
+        return rank(out, c.fit)
 
     def _candidate(self, t, labels, view: View, depth: np.ndarray, conf: Confidence | None,
                    seal_p: np.ndarray | None, rng: np.random.Generator, cut: X.Cut | None = None) -> Candidate:
@@ -340,13 +338,14 @@ class PickRunner:
                 record["second_look"] = seen["second_look"]
             frame = Frame(view.rgb, labels, None, None, self.class_id, self.part_id)
             frames.append(frame)
-            held = self._attempt(best, view, record, frame, memory)
+            held = self._attempt(best, view, record, frame, memory, seen["cands"])
             record["perception_s"] = seen["perception_s"]
             record["time_s"] = time.perf_counter() - t0 - (self._observer_s - observed0)
             trials.append(record)
             if held is not None:
                 break
-        moved = [k for k in live if (held is None or k != held.index) and self._moved(before[k], s.object_pose(d, k))]
+        moved = [k for k in live if (held is None or k != held.index)
+                 and moved_pose(before[k], s.object_pose(d, k), c.disturb_distance, c.disturb_angle_deg)]
         errors = [t["grasp_error_mm"] for t in trials if "grasp_error_mm" in t]
         errors_3d = [t["grasp_error_3d_mm"] for t in trials if "grasp_error_3d_mm" in t]
         heights = [t["height_error_mm"] for t in trials if "height_error_mm" in t]
@@ -405,7 +404,10 @@ class PickRunner:
             if best is None or looks - extra >= 2 + max(c.max_pushes, c.hopeless_pushes):
                 break
             if not centred and (search or touches_border(best.target.mask, c.border_px)):
-                middle = best.centre if search and best.centre is not None else estimate  # the whole bag, else its lug
+                # the whole bag after a search; else half-way from its lug towards its mask's centroid: centred on
+                # the lug the 0.40 m look (+-0.15 m) lost a long bag's seal (seed 101's tuning scene 8)
+                middle = (best.centre if search else (estimate + best.centre) / 2) if best.centre is not None \
+                    else estimate
                 centred, q = True, self.planner.look(np.array([*middle, 0.0]), c.centre_distance, np.pi / 2, 0.0)
                 if q is None:
                     break
@@ -482,11 +484,11 @@ class PickRunner:
         return {"pushed": False, "why": "out of reach"} if info is None else info
 
     def _attempt(self, best: Candidate | None, view: View, record: dict, frame: Frame,
-                 memory: F.FailureMemory):
-        """The chosen pinch of ``best`` (the first that fits, else the least blocked), executed under force
-        control; fills ``record`` and ``frame``; the bag held at its lug, or None."""
-        s, d, c = self.scene, self.data, self.cfg
-        step = self._step
+                 memory: F.FailureMemory, cands: Sequence[Candidate] = ()):
+        """The chosen pinch of ``best`` (the first that fits, else the least blocked) under force control; one
+        stopped above the lug (before closing) re-plans on the same view's ``cands`` (:meth:`_replan`), up to
+        ``descents`` descents; fills ``record`` and ``frame``; the bag held at its lug, or None."""
+        c = self.cfg
         result = best.result if best is not None else G.NoGrasp(G.NO_BAG)
         if best is not None and best.cues is not None:
             record["cues"] = best.cues.to_json()
@@ -495,15 +497,54 @@ class PickRunner:
         if isinstance(result, G.NoGrasp):
             record["outcome"] = result.reason
             return None
-        chosen = best.pinch or best.fallback
-        point = chosen.point
+        for k in range(c.descents):
+            chosen = best.pinch or best.fallback
+            target_bag, lug_before = self._record_pinch(best, chosen, view, record, frame)
+            roll = best.lug.roll if best.lug is not None else 0.0
+            got = P.pinch(self.planner, self.executor, chosen.point, chosen.closing, best.support_z, self.motion,
+                          c.pinch, self._step, 2 * c.lug.half_width * np.cos(roll), chosen.opening)
+            if got is None:
+                record["outcome"] = UNREACHABLE
+                return None
+            info, q_above = got
+            record["descent"] = info
+            if not info["landed_high"]:
+                break
+            memory.learn(chosen, None, best.fits)
+            memory.landed(chosen, np.array(info["closing_used"]), info["pads_touch"],
+                          info["contact_z"] - best.support_z, c.fit)
+            again = self._replan(cands, memory) if k + 1 < c.descents else None
+            if again is None:
+                break
+            self.executor.run([Segment(q_above, self.motion.move_time, FINGER_OPEN, "retract")], self._step)
+            record.setdefault("blocked_descents", []).append({"pinch_point": record["pinch_point"], **{
+                key: info[key] for key in ("contact_z", "expected_z", "pads_touch")}, "target": record["target"]})
+            best = again
+        return self._finish(best, chosen, info, q_above, record, memory, target_bag, lug_before)
+
+    def _replan(self, cands: Sequence[Candidate], memory: F.FailureMemory) -> Candidate | None:
+        """After a descent stopped above the lug: every candidate's pinch chosen again with the memory (the failed
+        pinch excluded, its landing marked) on the same view; the best where its pinch fits, else None (the trial
+        ends there: a pinch that does not fit, tried again beside the landing, lands on it again)."""
+        live = [k for k in cands if isinstance(k.result, G.GraspPoint) and k.hm is not None]
+        if not live or not self.cfg.check_fit:
+            return None
+        for k in live:
+            choose_pinch(k, memory, self.cfg.fit, self.cfg.inset)
+        best = rank(live, self.cfg.fit)[0]
+        return best if best.fits else None
+
+    def _record_pinch(self, best: Candidate, chosen: F.Pinch, view: View, record: dict, frame: Frame):
+        """What the record and the frame say of the pinch about to be made: (the nearest bag, its lug's centre)."""
+        s, d = self.scene, self.data
+        point, result = chosen.point, best.result
         px = project(point[None], view.K, view.world_T_camera)[0]
         tip = project((point + 0.03 * np.r_[chosen.closing, 0.0])[None], view.K, view.world_T_camera)[0]
         frame.grasp_px, frame.closing_px = px, tip
-        target_bag, err = self._nearest_bag(best.point)
+        target_bag, err = s.nearest_bag(d, best.point)
         lug_before = s.lug_position(d, target_bag)
         record.update(grasp_point=[float(v) for v in best.point], grasp_error_mm=err, target=target_bag.index,
-                      seal_error_mm=self._nearest_seal(best.point),
+                      seal_error_mm=s.nearest_seal_mm(d, best.point),
                       target_model=target_bag.name, pinch_point=[float(v) for v in point],
                       height_error_mm=float(1000 * (best.point[2] - self.motion.fingertip_clearance
                                                     - (lug_before[2] - LUG_HALF_THICKNESS))),
@@ -514,26 +555,25 @@ class PickRunner:
                              "returns": best.lug.returns, "plane_fitted": best.lug.from_plane}
         if best.verdict is not None:
             record["fit"].update(blocked_share=best.verdict.share, hopeless=self._hopeless(best))
-        got = P.pinch(self.planner, self.executor, point, chosen.closing, best.support_z, self.motion, c.pinch, step)
-        if got is None:
-            record["outcome"] = UNREACHABLE
-            return None
-        info, q_above = got
-        record["descent"] = info
-        held, lifted, hold_info = (None, False, {}) if not info["object_detected"] else self._held()
+        return target_bag, lug_before
+
+    def _finish(self, best: Candidate, chosen: F.Pinch, info: dict, q_above: np.ndarray, record: dict,
+                memory: F.FailureMemory, target_bag, lug_before: np.ndarray):
+        """The pinch's outcome (held, lifted not by the lug, dropped, closed narrower than the lug, landed high,
+        closed on nothing); the held bag hung up, else the failure remembered and the gripper backed off."""
+        s, d, c, step = self.scene, self.data, self.cfg, self._step
+        held, lifted, hold_info = (None, False, {}) if not info.get("lifted") else s.held(d, c.success_height)
         record.update(hold_info)
         record["outcome"] = ("held" if held is not None else NOT_BY_LUG if lifted
-                             else DROPPED if info["object_detected"]
+                             else DROPPED if info.get("lifted") else P.NARROW if info.get("narrow")
                              else P.LANDED_HIGH if info["landed_high"] else P.NOTHING_CAUGHT)
         release = Segment(s.arm_reference(d), self.motion.release_time, FINGER_OPEN, "release")
         if held is not None:  # hang it up: out of the scene, then open
             s.park(d, held.index)
             self.executor.run([release], step)
         else:  # remember the failed pinch, let go and back off before the next look
-            memory.learn(chosen, hold_info.get("contacts"), best.fits)
-            if info["landed_high"]:
-                memory.landed(chosen, np.array(info["closing_used"]), info["pads_touch"],
-                              info["contact_z"] - best.support_z, c.fit)
+            if not info["landed_high"]:  # (a landing was remembered where it happened)
+                memory.learn(chosen, hold_info.get("contacts"), best.fits)
             self.executor.run([release, Segment(q_above, self.motion.move_time, FINGER_OPEN, "retract")], step)
             record["lug_moved_mm"] = float(1000 * np.linalg.norm(s.lug_position(d, target_bag) - lug_before))
         self.executor.settle(c.settle_time, step)
@@ -546,46 +586,6 @@ class PickRunner:
             return best.lug.centre
         return best.point + np.array([0.0, 0.0, self.cfg.lug.thickness / 2 - self.motion.fingertip_clearance])
 
-    def _nearest_bag(self, point: np.ndarray):
-        s, d = self.scene, self.data
-        live = [b for b in s.bags if not s.is_parked(d, b.index)]
-        dist = [float(np.linalg.norm(point[:2] - s.lug_position(d, b)[:2])) for b in live]
-        i = int(np.argmin(dist))
-        return live[i], 1000 * dist[i]
-
-    def _nearest_seal(self, point: np.ndarray) -> float:
-        """Distance (table plane, mm) from ``point`` to the nearest live bag's seal (its seal geoms' centre): a
-        grasp point nearer a seal than any lug went to the wrong end."""
-        s, d = self.scene, self.data
-        seals = [d.geom_xpos[b.seal_geoms].mean(axis=0) for b in s.bags if not s.is_parked(d, b.index)]
-        return float(1000 * min(np.linalg.norm(point[:2] - q[:2]) for q in seals))
-
-    def _held(self):
-        """(the bag held at its lug or None, whether some bag was lifted pinched by both pads, the record)."""
-        s, d, c = self.scene, self.data, self.cfg
-        held, lifted, info = None, False, {}
-        for b in s.bags:
-            if s.is_parked(d, b.index):
-                continue
-            low = s.bag_lowest_z(d, b)
-            left, right = s.finger_contacts(d, bag=b)
-            on_lug = all(s.finger_contacts(d, lug_only=True, bag=b))
-            if left or right or low >= c.success_height:
-                info = {"bag_height_m": float(low), "contacts": [bool(left), bool(right)], "held_by_lug": on_lug,
-                        "held_bag": b.index, "bend_rad": float(np.abs(d.qpos[b.hinge_qpos_adr]).sum())}
-            if low >= c.success_height and left and right:
-                lifted = True
-                if on_lug:
-                    held = b
-                    break
-        return held, lifted, info
-
-    def _moved(self, a: np.ndarray, b: np.ndarray) -> bool:
-        c = self.cfg
-        if np.linalg.norm(a[:3] - b[:3]) > c.disturb_distance:
-            return True
-        dot = abs(float(np.dot(a[3:], b[3:])))
-        return 2 * np.degrees(np.arccos(min(1.0, dot))) > c.disturb_angle_deg
 
 
 class PoseRunner(PickRunner):
