@@ -156,8 +156,8 @@ def pinch(planner: Planner, executor: Executor, point: np.ndarray, closing: np.n
           opening: float = 0.0) -> tuple[dict, np.ndarray] | None:
     """Approach, guarded descent, close, and (where an object is detected, no narrower than ``min_width_share``
     of ``lug_width``, the lug's width across the pads) lift and hold, at ``point`` (fingertip height) closing
-    along ``closing``, the fingers pre-opened to ``opening`` between the pads (0: the motion's ``pre_open``): (the record, the joint angles above, for the retreat); None where the pinch is out of
-    reach (nothing moved)."""
+    along ``closing``, the fingers pre-opened to ``opening`` between the pads (0: the motion's ``pre_open``):
+    (the record, the joint angles above, for the retreat); None where the pinch is out of reach (nothing moved)."""
     s, d = executor.scene, executor.data
     found = planner.above(point, closing, d.qpos[s.arm_qpos_adr].copy(), motion.approach_height)
     if found is None:

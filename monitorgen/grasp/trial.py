@@ -30,14 +30,15 @@ well onto another object: :meth:`.fit.Verdict.hopeless`) comes after every other
 pushed once (``hopeless_pushes``) before its pinch is tried; once a pinch that did not fit has failed in the
 pick, the next trial may also push first (``max_pushes``): the bag slides away from what blocks it
 (:func:`.fit.push_plan`, :func:`.pinch.push`) and the camera looks again.
-Where the chosen bag touches the image border the camera re-centres on it once within the trial. No target,
-no seal, a seal not at an end, or a lug cut by the image border are clear results of the trial (and a
-retry). (4) The pinch runs in the physics under force control (:func:`.pinch.pinch`: the descent stops on
-contact; a contact above the lug's top gives the pinch up, and the pinch is chosen again on the same view, the
-landing marked, where another then fits; the gripper's object detection skips the lift of an empty pinch and
-of one closed narrower than the lug; the arm under joint servos: contacts push back). (5) Success: after the hold a bag's lowest
-point is at least ``success_height`` above the table and both pads touch it, at its lug (a pinch elsewhere
-that lifts it is recorded as such and is not a success). The held bag is then hung up (taken out of the
+Where the chosen bag touches the image border the camera re-centres once within the trial, half-way from its
+grasp point to its mask's centroid. No target, no seal, a seal not at an end, or a lug cut by the image border
+are clear results of the trial (and a retry). (4) The pinch runs in the physics under force control
+(:func:`.pinch.pinch`: the descent stops on contact; a contact above the lug's top gives the pinch up, and the
+pinch is chosen again on the same view, the landing marked, where another then fits; the gripper's object
+detection skips the lift of an empty pinch and of one closed narrower than the lug; the arm under joint
+servos: contacts push back). (5) Success: after the hold a bag's lowest point is at least ``success_height``
+above the table and both pads touch it, at its lug (a pinch elsewhere that lifts it is recorded as such and
+is not a success). The held bag is then hung up (taken out of the
 scene: parked) and the gripper opens. Otherwise the failed pinch is remembered (:class:`.fit.FailureMemory`:
 excluded, a slipped pad moves the next pinch further in, a pad that landed above the lug marks the spot),
 the gripper opens, retracts, and the next trial starts from wherever the objects now lie. A pick that moves
