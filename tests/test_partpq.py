@@ -310,3 +310,85 @@ def test_reset_forgets_every_image_processed_before():
     m.reset()
     m.process(good, good)
     assert (m.summarize(), m.details()) == score((good, good))
+
+
+# --- foreign parts: two classes with parts, scored by the toolkit from the files it reads ------------------------
+
+def two_part_taxonomy():
+    from monitorgen.taxonomy import Taxonomy
+
+    return Taxonomy(("floor",), ("vial", "syringe", "swab"),
+                    (("vial", ("body", "cap")), ("syringe", ("barrel", "plunger", "needle_cap"))), "two_with_parts")
+
+
+def ours_and_toolkit(t, pairs, tmp_path):
+    """Our PartPQ and the toolkit's (its spec files, ground-truth TIFFs and prediction PNGs, as ``evaluate
+    --official`` writes them) on the same pairs."""
+    from model.evaluation.official import set_specs, toolkit_scores
+
+    ours = PartPQ(t)
+    for pred, gt in pairs:
+        ours.process(pred, gt)
+    names = {f"img_{k:05d}": pair for k, pair in enumerate(pairs)}
+    with set_specs(tmp_path, t) as (specs, _):
+        theirs = toolkit_scores(t, specs, {n: gt for n, (_, gt) in names.items()},
+                                {n: pred for n, (pred, _) in names.items()})
+    return ours.summarize()["PartPQ"], {**theirs["classes"], "total": theirs["PartPQ"]}
+
+
+def test_a_foreign_part_is_an_unknown_part_for_us_and_for_the_toolkit(tmp_path):
+    t = two_part_taxonomy()
+    floor, vial = t.class_id("floor"), t.class_id("vial")
+    body, cap, barrel = t.part_id("vial", "body"), t.part_id("vial", "cap"), t.part_id("syringe", "barrel")
+    s, i, p = np.full((H, W), floor, np.uint8), np.zeros((H, W), np.uint8), np.zeros((H, W), np.uint8)
+    put(s, i, p, vial, 1, slice(1, 5), slice(1, 5), body)
+    p[1, 1:5] = cap
+    gt = lm(s, i, p)
+    p[1, 1:5] = barrel  # the vial's cap row carries the syringe's barrel (global id 3; the syringe's pid 1)
+    ours, theirs = ours_and_toolkit(t, [(lm(s, i, p), gt)], tmp_path)
+    # background 84/84, body 12/12, cap 0/4; the unknown part is no label of the mean. (A label of its own would
+    # give (1 + 1 + 0 + 0) / 4; read as the vial's pid 1, body, it would give (1 + 12/16 + 0) / 3.)
+    assert ours["vial"] == pytest.approx(100 * 2 / 3, abs=1e-9)
+    assert theirs["vial"] == pytest.approx(ours["vial"], abs=1e-9)
+
+
+def random_two_part_pair(rng, t, h=40, w=48):
+    """Random vials, syringes and swabs on a floor, and a prediction that shifts them and, on some objects, gives a
+    band of pixels another class's part (a semantic-part conflict), the unknown part 255 or no part."""
+    floor = t.class_id("floor")
+    gs, gi, gp = np.full((h, w), floor, np.uint8), np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+    ps, pi, pp = gs.copy(), gi.copy(), gp.copy()
+    all_parts = [g for g in range(1, t.num_parts)]
+    for k in range(1, int(rng.integers(2, 5)) + 1):
+        name = str(rng.choice(["vial", "syringe", "syringe", "swab"]))
+        c, own = t.class_id(name), t.parts_of[t.class_id(name)]
+        bh, bw = int(rng.integers(8, 18)), int(rng.integers(8, 18))
+        y, x = int(rng.integers(0, h - 6)), int(rng.integers(0, w - 6))
+        rows, cols = slice(y, y + bh), slice(x, x + bw)
+        gs[rows, cols], gi[rows, cols], gp[rows, cols] = c, k, own[0] if own else 0
+        for j, part in enumerate(own[1:], start=1):
+            gp[y + j * bh // len(own): y + (j + 1) * bh // len(own), cols] = part
+        dy, dx = (int(v) for v in rng.integers(-2, 3, 2))
+        prow, pcol = slice(max(0, y + dy), y + dy + bh), slice(max(0, x + dx), x + dx + bw)
+        ps[prow, pcol], pi[prow, pcol] = c, k
+        pp[prow, pcol] = np.roll(gp, (dy, dx), (0, 1))[prow, pcol] if own else 0
+        if own and rng.random() < 0.7:  # a band of conflicting parts
+            band = slice(max(0, y + dy) + int(rng.integers(0, bh // 2)), None)
+            pp[band, pcol][: int(rng.integers(2, 5))] = rng.choice([*(g for g in all_parts if g not in own), 255, 0])
+    return LabelMap(ps, pi, pp), LabelMap(gs, gi, gp)
+
+
+def test_agrees_with_the_toolkit_on_two_classes_with_parts_and_foreign_parts(tmp_path):
+    t = two_part_taxonomy()
+    rng = np.random.default_rng(11)
+    pairs = [random_two_part_pair(rng, t) for _ in range(6)]
+    foreign = sum(int(np.sum(np.isin(pred.part, [g for g in range(1, t.num_parts) if t.part_parent[g] != c])
+                             & (pred.semantic == c))) for pred, _ in pairs for c in t.classes_with_parts)
+    assert foreign > 50  # the pairs carry semantic-part conflicts
+    ours, theirs = ours_and_toolkit(t, pairs, tmp_path)
+    assert set(ours) == set(theirs)
+    for name in ours:
+        assert (ours[name] is None) == (theirs[name] is None), name
+        if ours[name] is not None:
+            assert ours[name] == pytest.approx(theirs[name], abs=1e-9), name
+    assert 0 < ours["vial"] < 100 and 0 < ours["syringe"] < 100

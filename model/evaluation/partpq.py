@@ -34,6 +34,16 @@ Credited IoU of a TP
       As in the toolkit, label 0 (outside the pair, or a predicted pixel with no part) is one of the labels
       (``part_background=True``; its IoU is near 1 as the rest of the image agrees), and a predicted part
       ``unknown_part`` (255) is dropped from the mean while its pixels still count against the true part.
+Foreign parts (a semantic-part conflict: a pixel of class c whose part id belongs to another class)
+    A predicted foreign part is read as ``unknown_part``: "none of c's parts". It counts against the true part
+    of its pixel but is no label of its own in the mean. This is the toolkit's reading: its prediction files
+    hold per-class pids, which cannot name another class's part, and its own merge writes a part that is not
+    among the class's parts as ``ignore_label`` 255 (``merging/merge_to_pps.py``), the unknown part of
+    ``pq_part``; EfficientPPS's top-down fusion likewise sets a conflicting part to void. Scoring it as a
+    part label of its own (an extra label of IoU 0 in the mean) or as the class's part with the same place
+    in its list would each differ from the toolkit. A ground-truth foreign part is read as 0 (not annotated),
+    the only way a toolkit uid can hold it (:mod:`monitorgen.formats.panoptic_parts`). On a taxonomy with one
+    class with parts (the default) no part is foreign to a class with parts, so nothing changes there.
 Per class and total
     PartPQ_c = sum_TP IoU_p / (|TP| + |FP|/2 + |FN|/2),   PQ_c = sum_TP IoU / (|TP| + |FP|/2 + |FN|/2),
     with the counts summed over all images before the division (as the toolkit's ``PQStat``). A class with
@@ -115,7 +125,11 @@ class PartPQ(DatasetEvaluator):
         self.images += 1
 
     def _add_class(self, c, pred_c, pi, pp, gt_c, gi, gp, void) -> None:
-        has_parts = len(self.taxonomy.parts_of.get(c, ())) > 1
+        own = self.taxonomy.parts_of.get(c, ())
+        has_parts = len(own) > 1
+        if has_parts:  # foreign parts (module docstring): unknown in the prediction, not annotated in the truth
+            pp = np.where((pp == 0) | np.isin(pp, own), pp, self.unknown_part)
+            gp = np.where(np.isin(gp, own), gp, 0)
         crowd = gt_c & (gi == 0) if c in self.taxonomy.thing_ids else np.zeros_like(gt_c)
         gt_ids = [int(i) for i in np.unique(gi[gt_c & ~crowd])]
         if has_parts:  # a segment without any part label cannot be scored on parts: it becomes crowd

@@ -11,8 +11,19 @@ Ids, and how ours map onto the toolkit's:
 * the toolkit's part ids (``pid``) count per class, 1..n in the class's own order (``sid_pid = 100 sid + pid``);
   our label PNGs store *global* part ids (:attr:`monitorgen.taxonomy.Taxonomy.part_classes`), which are the
   eval spec's flat part ids (``eval_sid_pid2eval_pid_flat``). :func:`toolkit_part_ids` turns one into the
-  other (identical for a taxonomy in which one class has parts, the default one), :func:`toolkit_uids` makes
-  the toolkit's ground-truth uids (``sid``, ``sid_iid``, ``sid_iid_pid``) of a label map;
+  other *for the pixel's own semantic class* (identical for a taxonomy in which one class has parts, the
+  default one), :func:`toolkit_uids` makes the toolkit's ground-truth uids (``sid``, ``sid_iid``,
+  ``sid_iid_pid``) of a label map;
+* a *foreign part* (a pixel of class c whose part belongs to another class: a semantic-part conflict that
+  M_B and M_P leave) has no pid in c's list, so a prediction writes it as the toolkit's "unknown part",
+  ``ignore_label`` 255, as the toolkit's own merge does (``merging/merge_to_pps.py`` sets a part that is not
+  among the class's parts to ``ignore_label``; EfficientPPS's top-down fusion sets a conflicting part to
+  void): ``pq_part`` counts such a pixel against the true part and leaves label 255 out of the mean part IoU.
+  Writing it as the class's part with the same place in its list (what a global-to-local lookup alone does)
+  would credit a wrong part as right. Part 255 itself ("unknown") is written 255 too; a pixel of a class
+  without parts gets pid 0 (the toolkit reads no parts there). Ground truth cannot hold pid 255 in a uid: a
+  foreign or unknown ground-truth part is written as no part (pid 0, not annotated: left out of the part
+  IoU). :class:`model.evaluation.partpq.PartPQ` reads both the same way;
 * every class is evaluated; void is ``IGNORED``; ``ignore_label`` 255.
 
 ``dataset_spec_path`` in the eval spec is the dataset spec's file name, which the toolkit opens relative to the
@@ -167,14 +178,28 @@ def write_specs(folder: str | Path, taxonomy: Taxonomy) -> dict[str, str] | None
 # --- our labels in the toolkit's ids ---------------------------------------------------------------------------
 
 
-def toolkit_part_ids(labels: LabelMap, taxonomy: Taxonomy) -> np.ndarray:
-    """The part channel in the toolkit's per-class pids (1..n within each class, 0 none), from our global
-    part ids: what the B channel of a prediction PNG for ``eval_PartPQ.py`` holds."""
-    lut = np.zeros(256, np.uint8)
-    for c, pids in taxonomy.parts_of.items():
-        for k, gid in enumerate(pids, start=1):
-            lut[gid] = k
-    return lut[np.asarray(labels.part, np.int64).clip(0, 255)]
+def _part_lut(taxonomy: Taxonomy, foreign: int) -> np.ndarray:
+    """A 256 x 256 lookup ``[semantic id, global part id] -> toolkit pid``: a class's own parts 1..n, part 0
+    stays 0, any other part of a class with parts is ``foreign``; every pixel of a class without parts 0."""
+    lut = np.zeros((256, 256), np.uint8)
+    for c, gids in taxonomy.parts_of.items():
+        if not gids:
+            continue
+        lut[c, 1:] = foreign
+        for k, gid in enumerate(gids, start=1):
+            lut[c, gid] = k
+    return lut
+
+
+def toolkit_part_ids(labels: LabelMap, taxonomy: Taxonomy, foreign: int = IGNORE_LABEL) -> np.ndarray:
+    """The part channel in the toolkit's per-class pids, from our global part ids: for a pixel of class c,
+    c's own part k is pid k (1..n in c's list), part 0 is 0, and a part that is not c's (another class's, or
+    255 "unknown") is ``foreign``: 255 by default, the toolkit's unknown part, what the B channel of a
+    prediction PNG for ``eval_PartPQ.py`` holds (module docstring); 0 for ground truth (:func:`toolkit_uids`).
+    Pixels of classes without parts are 0."""
+    s = np.asarray(labels.semantic, np.int64).clip(0, 255)
+    p = np.asarray(labels.part, np.int64).clip(0, 255)
+    return _part_lut(taxonomy, foreign)[s, p]
 
 
 def toolkit_prediction(labels: LabelMap, taxonomy: Taxonomy) -> np.ndarray:
@@ -184,10 +209,11 @@ def toolkit_prediction(labels: LabelMap, taxonomy: Taxonomy) -> np.ndarray:
 
 def toolkit_uids(labels: LabelMap, taxonomy: Taxonomy) -> np.ndarray:
     """The toolkit's ground-truth uids of a label map (int32): ``sid`` for stuff and void, ``sid * 1000 + iid``
-    for a thing pixel without a part, ``sid * 100000 + iid * 100 + pid`` with one (``pid`` per class)."""
+    for a thing pixel without a part (or with a part that is not its class's), ``sid * 100000 + iid * 100 +
+    pid`` with one of its class's parts (``pid`` per class)."""
     s = np.asarray(labels.semantic, np.int64)
     i = np.asarray(labels.instance, np.int64)
-    p = toolkit_part_ids(labels, taxonomy).astype(np.int64)
+    p = toolkit_part_ids(labels, taxonomy, foreign=0).astype(np.int64)  # a uid holds pids 0..99 only
     return np.where(i == 0, s, np.where(p == 0, s * 1000 + i, s * 100_000 + i * 100 + p)).astype(np.int32)
 
 
