@@ -125,11 +125,9 @@ class PartPQ(DatasetEvaluator):
         self.images += 1
 
     def _add_class(self, c, pred_c, pi, pp, gt_c, gi, gp, void) -> None:
-        own = self.taxonomy.parts_of.get(c, ())
-        has_parts = len(own) > 1
-        if has_parts:  # foreign parts (module docstring): unknown in the prediction, not annotated in the truth
-            pp = np.where((pp == 0) | np.isin(pp, own), pp, self.unknown_part)
-            gp = np.where(np.isin(gp, own), gp, 0)
+        has_parts = len(self.taxonomy.parts_of.get(c, ())) > 1
+        if has_parts:
+            pp, gp = self.own_parts(c, pp, gp)
         crowd = gt_c & (gi == 0) if c in self.taxonomy.thing_ids else np.zeros_like(gt_c)
         gt_ids = [int(i) for i in np.unique(gi[gt_c & ~crowd])]
         if has_parts:  # a segment without any part label cannot be scored on parts: it becomes crowd
@@ -180,6 +178,12 @@ class PartPQ(DatasetEvaluator):
             if j not in matched_pred and p_crowd_or_void[j] / p_area[j] <= self.void_fraction:
                 counts.fp += 1
         counts.fn += ng - len(matched_pred)  # each match used one ground-truth segment
+
+    def own_parts(self, c: int, pp: np.ndarray, gp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The part maps as class ``c`` (one with parts) is scored on them: a predicted part that is not c's
+        (another class's: a foreign part) becomes ``unknown_part``, a ground-truth one 0 (module docstring)."""
+        own = self.taxonomy.parts_of.get(c, ())
+        return np.where((pp == 0) | np.isin(pp, own), pp, self.unknown_part), np.where(np.isin(gp, own), gp, 0)
 
     def _part_iou(self, g_seg, p_seg, gp, pp, ignored) -> float:
         """Mean IoU of the part labelling of one matched pair over the evaluated pixels (module docstring)."""
