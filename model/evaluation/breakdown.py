@@ -237,8 +237,9 @@ class ErrorBreakdown(DatasetEvaluator):
             out.credited = best
             if self._has_parts(c):
                 ignored = im.void | (im.crowd == c)
-                out.credited = self.metric._part_iou(g_seg, p_seg, im.gp, im.pp, ignored)
-                out.part_iou = self._inside_part_iou(g_seg, p_seg, im.gp, im.pp, ignored)
+                pp, gp = self.metric.own_parts(c, im.pp, im.gp)  # a foreign part is the unknown part
+                out.credited = self.metric._part_iou(g_seg, p_seg, gp, pp, ignored)
+                out.part_iou = self._inside_part_iou(g_seg, p_seg, gp, pp, ignored)
                 if out.part_iou is not None and out.part_iou < cfg.part_iou:
                     out.fate = "wrong_parts"
             return out
