@@ -83,7 +83,6 @@ DEFAULT_VARIANTS = [
     "old_roi_align=bench.legacy=roi_align",
     "old_lovasz_sort=bench.legacy=lovasz_sort",
     "old_bn_fold=bench.legacy=bn_fold",
-    "old_relu6_fusion=bench.legacy=relu6_fusion",
 ]
 """``make bench``'s A/B: each speed-up against the default step (ratio > 1: the variant is faster). The
 ``old_*`` variants run the default step on former paths (:mod:`benchmarks.legacy_step`) that an exact speed-up

@@ -14,9 +14,7 @@ checks each new path against them (the same values and gradients to float tolera
 * ``lovasz_sort``: the Lovasz term's comparison sort of the float errors, descending (:func:`model.losses.
   sort_descending` radix-sorts their bit patterns as int32 keys, ties in pixel order);
 * ``bn_fold``: the backbone's frozen BatchNorms as their own passes after each conv (:mod:`model.backbone`
-  folds them into the convs' weights at each call, training too);
-* ``relu6_fusion``: the backbone's ReLU6 as its own op after each folded conv (:mod:`model.conv_act` runs it as
-  the conv's oneDNN post-op, with its own backward).
+  folds them into the convs' weights at each call, training too).
 
 Nothing here is used by training itself.
 """
@@ -34,12 +32,12 @@ import model.efficientpps
 import model.heads.part
 import model.heads.semantic
 import model.losses
-from model.backbone import NormFoldedConv2d, fold_batch_norm_in_forward, set_inplace_activations, unfold_batch_norm_in_forward
+from model.backbone import fold_batch_norm_in_forward, set_inplace_activations, unfold_batch_norm_in_forward
 from model.heads.roi_align import MultiScaleRoIAlign
 from model.heads.semantic import classify, concat_trunk
 from model.losses import IGNORE_INDEX
 
-LEGACY_PATHS = ("losses", "heads", "activations", "roi_align", "lovasz_sort", "bn_fold", "relu6_fusion")
+LEGACY_PATHS = ("losses", "heads", "activations", "roi_align", "lovasz_sort", "bn_fold")
 
 
 def indexed_top_k_mean(per_pixel: torch.Tensor, valid: torch.Tensor, top_fraction: float) -> torch.Tensor:
@@ -108,6 +106,4 @@ def legacy(net: torch.nn.Module, names: list[str]) -> Iterator[None]:
         if "bn_fold" in names:
             unfold_batch_norm_in_forward(net.backbone)
             stack.callback(fold_batch_norm_in_forward, net.backbone)
-        if "relu6_fusion" in names:
-            stack.enter_context(mock.patch.object(NormFoldedConv2d, "fuse_relu6", False))
         yield

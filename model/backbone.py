@@ -23,8 +23,6 @@ from torch import nn
 
 from monitorgen.errors import MonitorgenError
 
-from .conv_act import RELU6, conv_relu6
-
 STAGE_CHANNELS = (24, 40, 112, 1280)
 """Channels of the four taps (strides 4, 8, 16, 32), the same for B0 and Lite0."""
 
@@ -150,45 +148,22 @@ def fold_batch_norm(module: nn.Module) -> int:
 class NormFoldedConv2d(nn.Conv2d):
     """A Conv2d that runs with its following frozen BatchNorm folded into its weights at each call:
     ``conv(x, W s) + t`` (``s``, ``t``: :func:`_norm_affine`), so the gradient reaches ``W`` through ``W s``.
-    The parameters stay where they were (the same state dict); only :func:`fold_batch_norm_in_forward` makes one.
-
-    With ``fuse_relu6`` (the default), a BN whose activation is ReLU6 has it run in the conv too, as one oneDNN
-    primitive (:func:`model.conv_act.conv_relu6`: the same values, the same backward mask).
-    """
+    The parameters stay where they were (the same state dict); only :func:`fold_batch_norm_in_forward` makes one."""
 
     _folded_norm: tuple[nn.modules.batchnorm._BatchNorm]  # a tuple: not registered as a submodule
-    fuse_relu6 = True
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        bn = self._folded_norm[0]
-        scale, bias = _norm_affine(bn)
+        scale, bias = _norm_affine(self._folded_norm[0])
         if self.bias is not None:
             bias = bias + self.bias * scale
-        weight = self.weight * scale.view(-1, 1, 1, 1)
-        if _fuses_relu6(self, bn):
-            return conv_relu6(x, weight, bias, self.stride, self.padding, self.dilation, self.groups)
-        return self._conv_forward(x, weight, bias)
-
-
-def _fuses_relu6(conv: NormFoldedConv2d, bn: nn.Module) -> bool:
-    """True if ``conv`` runs ``bn``'s activation: exactly ReLU6 (timm's BatchNormAct2d without dropout) after a
-    zero-padded conv, while ``NormFoldedConv2d.fuse_relu6``."""
-    act = getattr(bn, "act", None)
-    return (conv.fuse_relu6 and isinstance(act, nn.Hardtanh) and (act.min_val, act.max_val) == RELU6
-            and isinstance(getattr(bn, "drop", None), nn.Identity) and conv.padding_mode == "zeros"
-            and not isinstance(conv.padding, str))
+        return self._conv_forward(x, self.weight * scale.view(-1, 1, 1, 1), bias)
 
 
 class FoldedNorm(nn.BatchNorm2d):
     """A BatchNorm whose affine map runs in the conv before it (:class:`NormFoldedConv2d`): only its activation
-    (timm's BatchNormAct2d) is left, or nothing (the conv ran its ReLU6 too). Its parameters and statistics
-    stay in place."""
-
-    _folding_conv: tuple[NormFoldedConv2d]
+    (timm's BatchNormAct2d) is left, or nothing. Its parameters and statistics stay in place."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if _fuses_relu6(self._folding_conv[0], self):
-            return x
         return self.act(self.drop(x)) if hasattr(self, "act") else x
 
 
@@ -212,7 +187,6 @@ def fold_batch_norm_in_forward(module: nn.Module) -> int:
     for conv, bn in pairs:
         conv.__class__ = NormFoldedConv2d
         conv._folded_norm = (bn,)
-        bn._folding_conv = (conv,)
         bn.__class__ = _folded_norm_class(type(bn))
     return len(pairs)
 
@@ -225,7 +199,6 @@ def unfold_batch_norm_in_forward(module: nn.Module) -> None:
             del m._folded_norm
         elif isinstance(m, FoldedNorm):
             m.__class__ = m.unfolded_class
-            del m._folding_conv
 
 
 INPUT_SAVING_ACTIVATIONS = (nn.Hardtanh, nn.SiLU)

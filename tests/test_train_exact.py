@@ -111,11 +111,9 @@ def test_trained_backbone_stages_run_relu6_out_of_place_with_the_same_features_a
     assert inplace == {0: {True}, 1: {False}, 2: {False}, 3: {False}}  # the frozen stage builds no graph
     x = torch.rand(1, 3, 64, 64)
     params = [p for p in net.parameters() if p.requires_grad]
-    wrapper = torch.nn.ModuleDict({"backbone": net})
-    with legacy(wrapper, ["relu6_fusion"]):  # the ReLU6 modules run (not the convs' post-ops)
-        new, new_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
-        new_clones = _clones(net, x)
-    with legacy(wrapper, ["relu6_fusion", "activations"]):
+    new, new_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
+    new_clones = _clones(net, x)
+    with legacy(torch.nn.ModuleDict({"backbone": net}), ["activations"]):
         old, old_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
         old_clones = _clones(net, x)
     assert torch.equal(new, old) and all(torch.equal(a, b) for a, b in zip(new_grads, old_grads))
@@ -145,7 +143,7 @@ def test_a_training_step_on_the_new_paths_equals_the_former_paths_losses_and_gra
     for name in new:
         assert torch.allclose(new[name], old[name], rtol=1e-5, atol=1e-7), name
     assert _same(new_grads, old_grads, rtol=1e-3, atol=1e-6)
-    with legacy(net, ["losses", "heads", "activations", "lovasz_sort", "relu6_fusion", "bn_fold"]):
+    with legacy(net, ["losses", "heads", "activations", "lovasz_sort", "bn_fold"]):
         old, old_grads = step()  # BN's own passes: rounding through 50 layers, 1e-5 of each gradient's scale
     for name in new:
         assert torch.allclose(new[name], old[name], rtol=1e-4, atol=1e-6), name
@@ -233,29 +231,3 @@ def test_the_frozen_batch_norm_folded_into_the_convs_gives_the_same_features_gra
     fresh.load_state_dict(state)
     fresh.train()
     assert all(torch.equal(a, b) for a, b in zip(fresh(x), net(x)))
-
-
-def _ops(net, x, name):
-    with profile() as prof:
-        sum(f.square().sum() for f in net(x)).backward()
-    return sum(e.name == name for e in prof.events())
-
-
-def test_the_relu6_run_as_the_folded_convs_post_op_gives_the_same_features_and_gradients():
-    net = _frozen_backbone(seed=3)
-    x = torch.rand(2, 3, 64, 64).contiguous(memory_format=torch.channels_last)
-    net = net.to(memory_format=torch.channels_last)
-    params = [p for p in net.parameters() if p.requires_grad]
-    new, new_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
-    new_clamps = _ops(net, x, "aten::clamp")
-    with legacy(torch.nn.ModuleDict({"backbone": net}), ["relu6_fusion"]):
-        old, old_grads = _grads(lambda: sum(f.square().sum() for f in net(x)), *params)
-        old_clamps = _ops(net, x, "aten::clamp")
-    assert torch.allclose(new, old, rtol=1e-6)
-    assert all(float((a - b).abs().max()) <= 1e-5 * float(b.abs().max()) for a, b in zip(new_grads, old_grads))
-    assert new_clamps == 0 < old_clamps  # every ReLU6 of Lite0 follows a conv and its BN
-    net.eval()
-    with torch.no_grad():
-        fused = net(x)
-        with legacy(torch.nn.ModuleDict({"backbone": net}), ["relu6_fusion"]):
-            assert all(float((a - b).abs().max()) <= 1e-5 * float(b.abs().max()) for a, b in zip(fused, net(x)))
