@@ -36,8 +36,15 @@ print(json.dumps({"default": default, "kept": kept, "after": faults(5)}))
 
 @pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="a glibc setting")
 def test_a_step_after_the_warm_up_reuses_the_freed_pages():
-    out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True,
-                         env={"OMP_NUM_THREADS": "1", "PATH": ""}, cwd=Path(__file__).resolve().parents[1])
-    faults = json.loads(out.stdout.strip().splitlines()[-1])
-    assert faults["kept"]
-    assert faults["default"] > 20000 > 1000 > faults["after"]  # ~4 x 12288 pages mapped afresh, then none
+    # Up to three fresh processes: where address-space randomisation puts a mapping right above the heap, brk
+    # cannot grow it and glibc serves the large maps by mmap whatever M_MMAP_MAX says (seen in about one process
+    # in a few under the test suite); the setting must hold in the processes whose heap can grow.
+    runs = []
+    for _ in range(3):
+        out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True,
+                             env={"OMP_NUM_THREADS": "1", "PATH": ""}, cwd=Path(__file__).resolve().parents[1])
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        if runs[-1]["after"] < 1000:
+            break
+    assert all(r["kept"] and r["default"] > 20000 for r in runs)  # ~4 x 12288 pages mapped afresh each step
+    assert runs[-1]["after"] < 1000, runs  # then none
