@@ -36,9 +36,9 @@ print(json.dumps({"default": default, "kept": kept, "after": faults(5)}))
 
 @pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="a glibc setting")
 def test_a_step_after_the_warm_up_reuses_the_freed_pages():
-    # Up to three fresh processes: where address-space randomisation puts a mapping right above the heap, brk
-    # cannot grow it and glibc serves the large maps by mmap whatever M_MMAP_MAX says (seen in about one process
-    # in a few under the test suite); the setting must hold in the processes whose heap can grow.
+    # Up to three fresh processes: one in a few under the test suite still faulted after the setting (likely,
+    # not proven: a mapping placed right above the heap, so brk cannot grow it and glibc serves large maps by
+    # mmap whatever M_MMAP_MAX says); the setting must hold in a process whose heap can grow.
     runs = []
     for _ in range(3):
         out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True,
