@@ -62,7 +62,7 @@ from torchvision.models.detection.roi_heads import paste_masks_in_image
 
 from monitorgen.taxonomy import Taxonomy, default_taxonomy
 
-from .backbone import Backbone, NormFoldedConv2d, fold_batch_norm
+from .backbone import Backbone, fold_batch_norm
 from .config import FUSIONS, EfficientPPSConfig, check_counts, check_fusion
 from .fpn import TwoWayFPN
 from .fusion import fuse
@@ -127,10 +127,7 @@ class EfficientPPS(nn.Module):
 
     def compile_dense(self) -> None:
         """``torch.compile`` the backbone, FPN, semantic and part heads in place (their state-dict keys kept):
-        ``config.compile``. The backbone's convs leave ReLU6 to inductor's fused elementwise kernels."""
-        for m in self.backbone.modules():
-            if isinstance(m, NormFoldedConv2d):
-                m.fuse_relu6 = False
+        ``config.compile``."""
         for m in (self.backbone, self.fpn, self.semantic_head, self.part_head):
             m.compile(dynamic=False)
 
