@@ -12,10 +12,10 @@ import torchvision
 from torchvision.ops import MultiScaleRoIAlign as TorchvisionMultiScaleRoIAlign
 
 from benchmarks.legacy_step import legacy
-from model.efficientpps import EfficientPPS
 from model.heads.roi_align import MultiScaleRoIAlign, bilinear_transpose, channel_slices
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
+from tiny_nets import step_losses_and_gradients
 
 LEVELS = ["0", "1", "2", "3"]
 SIZE = 512  # image side: levels of 128, 64, 32, 16 pixels
@@ -152,15 +152,7 @@ def test_a_training_step_gives_the_same_losses_and_gradients_as_torchvisions_bac
     rng = np.random.default_rng(4)
     scenes = [synthetic_scene(rng, 64, 64) for _ in range(2)]
     images, targets = [s[0] for s in scenes], [targets_from_label_map(s[1]) for s in scenes]
-    torch.manual_seed(0)
-    net = EfficientPPS(pretrained=False, input_size=64, fpn_channels=16, head_channels=8, mask_head_channels=16,
-                       box_representation_size=32).train()
-    params = [p for p in net.parameters() if p.requires_grad]
-
-    def step():
-        torch.manual_seed(1)  # the RPN's and RoI heads' samplers draw from torch's generator
-        losses = net(images, targets)
-        return losses, torch.autograd.grad(sum(losses.values()), params, allow_unused=True)
+    net, step = step_losses_and_gradients(images, targets)
 
     with threads(2):
         new, new_grads = step()

@@ -18,6 +18,7 @@ from model.losses import (IGNORE_INDEX, PartLoss, _top_k_mean, class_balance_wei
                           sort_descending)
 from model.synthetic import synthetic_scene
 from model.targets import targets_from_label_map
+from tiny_nets import step_losses_and_gradients
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
@@ -125,15 +126,7 @@ def test_trained_backbone_stages_run_relu6_out_of_place_with_the_same_features_a
 
 def test_a_training_step_on_the_new_paths_equals_the_former_paths_losses_and_gradients():
     images, targets = _scenes(2, size=64, seed=2)
-    torch.manual_seed(0)
-    net = EfficientPPS(pretrained=False, input_size=64, fpn_channels=16, head_channels=8, mask_head_channels=16,
-                       box_representation_size=32).train()
-    params = [p for p in net.parameters() if p.requires_grad]
-
-    def step():
-        torch.manual_seed(1)  # the RPN's and RoI heads' samplers draw from torch's generator
-        losses = net(images, targets)
-        return losses, torch.autograd.grad(sum(losses.values()), params, allow_unused=True)
+    net, step = step_losses_and_gradients(images, targets)
 
     net.part_loss = PartLoss(0.5, 1.0)  # make train's part loss, its Lovasz term included
     new, new_grads = step()

@@ -93,3 +93,20 @@ def train_on_set(folder: Path, steps: int, taxonomy: Taxonomy | None = None) -> 
     train_losses([p for p in net.parameters() if p.requires_grad], lambda: sum(net(images, targets).values()), steps,
                  lr=3e-3, optimiser=torch.optim.AdamW)
     return net.eval()
+
+
+def step_losses_and_gradients(images, targets):
+    """A tiny training-mode EfficientPPS (seeded) and a function that runs one forward on ``images``/``targets``
+    and returns its losses and the gradients of their sum over the trainable parameters, with torch's generator
+    reseeded first (the RPN's and RoI heads' samplers draw from it), so that two calls on two code paths compare."""
+    torch.manual_seed(0)
+    net = EfficientPPS(pretrained=False, input_size=64, fpn_channels=16, head_channels=8, mask_head_channels=16,
+                       box_representation_size=32).train()
+    params = [p for p in net.parameters() if p.requires_grad]
+
+    def step():
+        torch.manual_seed(1)
+        losses = net(images, targets)
+        return losses, torch.autograd.grad(sum(losses.values()), params, allow_unused=True)
+
+    return net, step
